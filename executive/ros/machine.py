@@ -109,7 +109,7 @@ class RosMachineConfig:
     settle_slack_s: float = 0.1        # a trajectory may end this much before its duration
     timeout_factor: float = 1.5        # FAILED after duration * factor + margin (machine time)
     timeout_margin_s: float = 5.0
-    stale_after_s: float = 1.0         # wall time without joint states / pose -> link down
+    stale_after_s: float = 2.0         # wall time without joint states / pose -> link down
     lidar_stale_after_s: float = 3.0
     tracker_period_s: float = 0.1      # 10 Hz
 
@@ -138,6 +138,7 @@ class RosMachine:
         self._traj: _TrajectoryRun | None = None
         self._run: _PathRun | None = None
         self._last_cmd = (0.0, 0.0)
+        self._last_timer: float | None = None
         self._make_endpoints(truck_mode)
 
     # --- wiring --------------------------------------------------------------------------------
@@ -332,17 +333,23 @@ class RosMachine:
 
     def _on_timer(self) -> None:
         now = time.monotonic()
+        # a timer call this late means this process did not run (an import, a first solver
+        # compilation holding the GIL): the messages that came meanwhile are still queued, so
+        # silence is not judged on this call
+        awake = self._last_timer is None or \
+            now - self._last_timer < 0.5 * self.config.stale_after_s
+        self._last_timer = now
         traj = self._traj
-        if traj is not None and not traj.handle.status.done and \
+        if awake and traj is not None and not traj.handle.status.done and \
                 not self._fresh("joint_states", now, self.config.stale_after_s):
             traj.handle.fail(f"no joint_states from {self._id} for "
                              f"{self.config.stale_after_s:g} s")
         run = self._run
         if run is not None and not run.handle.status.done:
-            self._track(run, now)
+            self._track(run, now, awake)
 
-    def _track(self, run: _PathRun, now: float) -> None:
-        if not self._fresh("pose", now, self.config.stale_after_s):
+    def _track(self, run: _PathRun, now: float, awake: bool = True) -> None:
+        if awake and not self._fresh("pose", now, self.config.stale_after_s):
             run.handle.fail(f"no pose from {self._id} for {self.config.stale_after_s:g} s")
             self._stop_path(run.handle)
             return

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import signal
 import tempfile
 import threading
@@ -151,6 +152,11 @@ def serve_task_sim(task: Any, model: Any, plan: Any, machine_id: str, *, ros: Ro
     from executive.report import zone_metrics
     from executive.scenario import SiteOptions, build_world, is_truck_task
 
+    if real_time_factor > 1.5 and "FASTDDS_BUILTIN_TRANSPORTS" not in os.environ:
+        log.warning("a simulator at %gx real time sends about %.0f scans a second; Fast DDS's "
+                    "default transports drop many of them (the tree's LiDAR guard then pauses "
+                    "the work): export FASTDDS_BUILTIN_TRANSPORTS=LARGE_DATA for every node "
+                    "(docs/ros.md)", real_time_factor, 10 * real_time_factor)
     world = build_world(task, plan, model, SiteOptions(resolution_m, seed),
                         excavator_id=machine_id)
     target = zone_metrics(world.terrain, plan)["volume_above_goal_m3"]

@@ -65,14 +65,15 @@ class RosRuntime:
         self.stop()
 
     def start(self) -> None:
+        if self.localhost_only:  # before rclpy loads its middleware
+            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+            # Fast DDS's default transports (UDP and shared memory together) stalled sensor
+            # streams for a second or more early in a link and dropped scans from a simulator
+            # faster than real time; LARGE_DATA did neither, and on one host it talks to
+            # participants left on the defaults (docs/ros.md)
+            os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "LARGE_DATA")
         rclpy: Any = require("rclpy", "ros")
         executors: Any = require("rclpy.executors", "ros")
-        if self.localhost_only:
-            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-            # Fast DDS's default UDP/SHM transports drop many 240 kB scans when a simulator
-            # runs faster than real time; LARGE_DATA (TCP/SHM for data) does not. On one host
-            # it talks to default participants over SHM; across hosts set it everywhere.
-            os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "LARGE_DATA")
         if self.domain_id is not None and not 0 <= self.domain_id <= 232:
             raise LinkError(f"ROS_DOMAIN_ID {self.domain_id} is out of range (valid: 0-232)")
         self._context = rclpy.Context()

@@ -59,14 +59,19 @@ class _Listener:
 
 
 @pytest.mark.timeout(240)
-def test_sim_fleet_and_executive_nodes_finish_a_task_over_dds(tmp_path):
+def test_sim_fleet_and_executive_nodes_finish_a_task_over_dds(tmp_path, monkeypatch):
     from executive.ros.runtime import RosRuntime
 
     task = tiny_pile(tmp_path, truck=True, at_route_point=True)
     site = tiny_site(tmp_path, task)
     domain = str(1 + secrets.randbelow(101))  # not seeded: concurrent runs must not share it
-    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    # every participant on LARGE_DATA (docs/ros.md): the default transports drop scans at 3x
+    transports = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+                  "FASTDDS_BUILTIN_TRANSPORTS": "LARGE_DATA"}
+    env = {**os.environ, **transports}
     ros = ["--domain-id", domain, "--localhost-only"]
+    for key, value in transports.items():  # the listener in this process too
+        monkeypatch.setenv(key, value)
     sim = _node("sim", "--id", "exc1", str(task), "--real-time-factor", RTF, "--resolution",
                 "0.2", *ros, env=env)
     fleet = _node("fleet", str(site), "--use-sim-time", "--out", str(tmp_path / "fleet"), *ros,

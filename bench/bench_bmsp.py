@@ -21,8 +21,12 @@ RESOLUTION_M = 0.25
 REPOSE_RAD = math.radians(35.0)
 
 
-def pile_heights(centres_m: np.ndarray, heights_m: np.ndarray, size_m: float = SITE_M,
-                 resolution_m: float = RESOLUTION_M) -> np.ndarray:
+def pile_heights(
+    centres_m: np.ndarray,
+    heights_m: np.ndarray,
+    size_m: float = SITE_M,
+    resolution_m: float = RESOLUTION_M,
+) -> np.ndarray:
     """Height map (ny, nx) of conical piles at the angle of repose over flat ground at z = 0."""
     n = round(size_m / resolution_m)
     xs = (np.arange(n) + 0.5) * resolution_m
@@ -48,8 +52,12 @@ def site() -> tuple[Any, Any, Any, Any]:
     centres = np.concatenate([windrow, scattered[keep]])
     heights = np.concatenate([np.full(len(windrow), 3.0), rng.uniform(1.5, 4.0, keep.sum())])
     model = get_machine("cat-320")
-    grid = OccupancyGrid.from_heightmap(pile_heights(centres, heights), resolution_m=RESOLUTION_M,
-                                        ground_z=0.0, footprint=model.footprint_m)
+    grid = OccupancyGrid.from_heightmap(
+        pile_heights(centres, heights),
+        resolution_m=RESOLUTION_M,
+        ground_z=0.0,
+        footprint=model.footprint_m,
+    )
     start = Pose2D(30.0, 12.0, math.pi / 2)
     goal = Pose2D(45.0, 12.0, -math.pi / 2)
     return grid, start, goal, model.min_turning_radius_soft_m
@@ -64,10 +72,18 @@ def bench_hybrid_astar(ctx: Ctx) -> dict[str, Any]:
     plan = lambda: hybrid_astar(start, goal, grid, turning_radius_m=radius)  # noqa: E731
     timing = Ctx.time(plan, ctx.repeats(7, 2))
     path = plan()
-    inflate = Ctx.time(lambda: OccupancyGrid.from_occupied(grid.occupied, footprint=grid.footprint),
-                       ctx.repeats(5, 1))
-    return {**timing, "path_length_m": round(path.length_m, 2), "expansions": path.expansions,
-            "cusps": path.cusps, "inflate_median_s": inflate["median_s"], "goal_median_s": 0.5}
+    inflate = Ctx.time(
+        lambda: OccupancyGrid.from_occupied(grid.occupied, footprint=grid.footprint),
+        ctx.repeats(5, 1),
+    )
+    return {
+        **timing,
+        "path_length_m": round(path.length_m, 2),
+        "expansions": path.expansions,
+        "cusps": path.cusps,
+        "inflate_median_s": inflate["median_s"],
+        "goal_median_s": 0.5,
+    }
 
 
 @benchmark("ompl")
@@ -77,11 +93,21 @@ def bench_ompl(ctx: Ctx) -> dict[str, Any]:
     grid, start, goal, radius = site()
     out: dict[str, Any] = {}
     for name in ("bitstar", "rrtstar"):
-        plan = lambda name=name: ompl_plan(start, goal, grid, turning_radius_m=radius,  # noqa: E731
-                                           planner=name, seed=7)
+        plan = lambda name=name: ompl_plan(  # noqa: E731
+            start,
+            goal,
+            grid,
+            turning_radius_m=radius,
+            planner=name,
+            seed=7,
+        )
         timing = Ctx.time(plan, ctx.repeats(5, 1), warmup=0)
         path = plan()
         prefix = "" if name == "bitstar" else "rrtstar_"
-        out.update({f"{prefix}median_s": timing["median_s"],
-                    f"{prefix}path_length_m": round(path.length_m, 2)})
+        out.update(
+            {
+                f"{prefix}median_s": timing["median_s"],
+                f"{prefix}path_length_m": round(path.length_m, 2),
+            }
+        )
     return out

@@ -48,13 +48,21 @@ def bench_mpc(ctx: Ctx) -> dict[str, Any]:
     occ[0:88, 64:80] = True
     grid = OccupancyGrid.from_occupied(occ, footprint=model.footprint_m)
     lane = OccupancyGrid.from_occupied(np.zeros((40, 120), bool), footprint=model.footprint_m)
-    runs = [(lane, Pose2D(12.0, 5.0, 0.0), Pose2D(16.0, 5.0, math.pi), True),
-            (grid, Pose2D(10.0, 5.0, math.pi / 2), Pose2D(26.0, 5.0, -math.pi / 2), False)]
+    runs = [
+        (lane, Pose2D(12.0, 5.0, 0.0), Pose2D(16.0, 5.0, math.pi), True),
+        (grid, Pose2D(10.0, 5.0, math.pi / 2), Pose2D(26.0, 5.0, -math.pi / 2), False),
+    ]
     samples: list[float] = []
     for g, start, goal, rev in runs[: 1 if ctx.quick else 2]:
         path = plan_base_move(start, goal, g, model, reverse_allowed=rev, speed_limit_m_s=0.79)
         samples += _tracked_solve_times(model, path, start)
     s = np.sort(np.asarray(samples))
     p99 = float(s[min(len(s) - 1, round(0.99 * (len(s) - 1)))])
-    return {"median_s": float(np.median(s)), "p99_s": p99, "max_s": float(s[-1]),
-            "steps": len(s), "goal_median_s": 0.005, "goal_p99_s": 0.020}
+    return {
+        "median_s": float(np.median(s)),
+        "p99_s": p99,
+        "max_s": float(s[-1]),
+        "steps": len(s),
+        "goal_median_s": 0.005,
+        "goal_p99_s": 0.020,
+    }

@@ -33,16 +33,32 @@ def _scene(rng: np.random.Generator) -> dict[str, Any]:
     gy, gx = np.mgrid[0:400, 0:600] * 0.1
     terrain = _surface(gx, gy) + rng.normal(0, 0.02, gx.shape)
     t = np.linspace(0.0, 20.0, 2001)
-    q = np.stack([0.5 * np.sin(t / 3), 0.3 * np.cos(t / 4), -1.2 + 0.2 * np.sin(t / 2),
-                  -1.0 + 0.4 * np.sin(t / 5)], axis=1)
-    status = {"status": "RUNNING", "tip": "Dig", "root": "exc1",
-              "nodes": [[f"node_{k}", "RUNNING" if k % 3 else "SUCCESS"] for k in range(40)]}
-    return {"cloud": cloud, "terrain": terrain, "traj": (t, q, np.gradient(q, t, axis=0)),
-            "status": status}
+    q = np.stack(
+        [
+            0.5 * np.sin(t / 3),
+            0.3 * np.cos(t / 4),
+            -1.2 + 0.2 * np.sin(t / 2),
+            -1.0 + 0.4 * np.sin(t / 5),
+        ],
+        axis=1,
+    )
+    status = {
+        "status": "RUNNING",
+        "tip": "Dig",
+        "root": "exc1",
+        "nodes": [[f"node_{k}", "RUNNING" if k % 3 else "SUCCESS"] for k in range(40)],
+    }
+    return {
+        "cloud": cloud,
+        "terrain": terrain,
+        "traj": (t, q, np.gradient(q, t, axis=0)),
+        "status": status,
+    }
 
 
-def write_run(path: Path, sim_s: float, scene: dict[str, Any], *, clouds: bool = True,
-              terrain: bool = True) -> Any:
+def write_run(
+    path: Path, sim_s: float, scene: dict[str, Any], *, clouds: bool = True, terrain: bool = True
+) -> Any:
     from executive.recording import Recorder
     from skills.geometry import Pose2D
     from skills.machine import BasePose, JointState, JointTrajectory, Observation, PointCloud
@@ -57,9 +73,13 @@ def write_run(path: Path, sim_s: float, scene: dict[str, Any], *, clouds: bool =
             if k % 200 == 0:
                 rec.joint_trajectory(t, "exc1", traj)
             i = int(t * 100) % len(t_traj)
-            obs = Observation(t, BasePose(10 + 0.01 * t, 5.0, 0.2, 0.01, -0.02, 0.3, t),
-                              JointState(tuple(q[i]), tuple(qd[i]), t),  # type: ignore[arg-type]
-                              PointCloud(scene["cloud"], math.floor(t)) if clouds else None, 0.8)
+            obs = Observation(
+                t,
+                BasePose(10 + 0.01 * t, 5.0, 0.2, 0.01, -0.02, 0.3, t),
+                JointState(tuple(q[i]), tuple(qd[i]), t),  # type: ignore[arg-type]
+                PointCloud(scene["cloud"], math.floor(t)) if clouds else None,
+                0.8,
+            )
             rec.observation("exc1", obs)
             rec.tree_status(t, "exc1", {**scene["status"], "t": t})
             rec.cmd_vel(t, "exc1", 0.3, 0.01)
@@ -78,9 +98,14 @@ def _measure(sim_s: float, scene: dict[str, Any], **kw: bool) -> dict[str, float
         rec = write_run(path, sim_s, scene, **kw)
         wall = time.perf_counter() - t0
         size = path.stat().st_size
-    return {"wall_s": wall, "messages": float(rec.messages), "bytes": float(size),
-            "messages_per_s": rec.messages / wall, "sim_messages_per_s": rec.messages / sim_s,
-            "mb_per_sim_hour": size * 3600.0 / sim_s / 1e6}
+    return {
+        "wall_s": wall,
+        "messages": float(rec.messages),
+        "bytes": float(size),
+        "messages_per_s": rec.messages / wall,
+        "sim_messages_per_s": rec.messages / sim_s,
+        "mb_per_sim_hour": size * 3600.0 / sim_s / 1e6,
+    }
 
 
 @benchmark("recording")
@@ -90,14 +115,16 @@ def recording(ctx: Ctx) -> dict[str, Any]:
     full = _measure(sim_s, scene)
     no_bulk = _measure(sim_s, scene, clouds=False, terrain=False)
     repeats = [_measure(30.0, scene)["wall_s"] for _ in range(ctx.repeats(3, 1))]
-    return {"median_s": float(np.median(repeats)),   # wall time to record 30 simulated s
-            "sim_s": sim_s,
-            "messages_per_s": full["messages_per_s"],
-            "messages_per_sim_s": full["sim_messages_per_s"],
-            "mb_per_sim_hour": full["mb_per_sim_hour"],
-            "mb_per_sim_hour_without_clouds_and_terrain": no_bulk["mb_per_sim_hour"],
-            "messages_per_sim_s_without_clouds_and_terrain": no_bulk["sim_messages_per_s"],
-            "messages_per_s_without_clouds_and_terrain": no_bulk["messages_per_s"]}
+    return {
+        "median_s": float(np.median(repeats)),  # wall time to record 30 simulated s
+        "sim_s": sim_s,
+        "messages_per_s": full["messages_per_s"],
+        "messages_per_sim_s": full["sim_messages_per_s"],
+        "mb_per_sim_hour": full["mb_per_sim_hour"],
+        "mb_per_sim_hour_without_clouds_and_terrain": no_bulk["mb_per_sim_hour"],
+        "messages_per_sim_s_without_clouds_and_terrain": no_bulk["sim_messages_per_s"],
+        "messages_per_s_without_clouds_and_terrain": no_bulk["messages_per_s"],
+    }
 
 
 TINY_PILE = """kind: pile
@@ -120,21 +147,30 @@ def recording_run(ctx: Ctx) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="digsite-bench-rec-") as tmp:
         tiny = Path(tmp) / "tiny.yaml"
         tiny.write_text(TINY_PILE)
-        session.start(session.RunConfig(str(tiny), f"{tmp}/warm", resolution_m=0.2,
-                                        progress=False))  # imports and caches warm
+        session.start(
+            session.RunConfig(str(tiny), f"{tmp}/warm", resolution_m=0.2, progress=False)
+        )  # imports and caches warm
         paper = Path(__file__).resolve().parents[1] / "examples" / "paper_pile.yaml"
         task, res = (tiny, 0.2) if ctx.quick else (paper, 0.1)
-        plain = session.start(session.RunConfig(str(task), f"{tmp}/plain", resolution_m=res,
-                                                progress=False))
+        plain = session.start(
+            session.RunConfig(str(task), f"{tmp}/plain", resolution_m=res, progress=False)
+        )
         path = Path(tmp) / "run.mcap"
-        rec = session.start(session.RunConfig(str(task), f"{tmp}/rec", resolution_m=res,
-                                              progress=False), [RecordingObserver(path)])
+        rec = session.start(
+            session.RunConfig(str(task), f"{tmp}/rec", resolution_m=res, progress=False),
+            [RecordingObserver(path)],
+        )
         s = read_summary(path)
     assert rec["terrain_digest"] == plain["terrain_digest"], "recording changed the run"
     sim = float(rec["sim_time_s"])
     extra = rec["wall_time_s"] - plain["wall_time_s"]
-    return {"median_s": extra, "sim_s": sim, "messages": s.messages,
-            "messages_per_sim_s": s.messages / sim,
-            "mb_per_sim_hour": s.size_bytes / 1e6 / sim * 3600.0,
-            "wall_plain_s": plain["wall_time_s"], "wall_recorded_s": rec["wall_time_s"],
-            "overhead_ms_per_sim_s": 1e3 * extra / sim}
+    return {
+        "median_s": extra,
+        "sim_s": sim,
+        "messages": s.messages,
+        "messages_per_sim_s": s.messages / sim,
+        "mb_per_sim_hour": s.size_bytes / 1e6 / sim * 3600.0,
+        "wall_plain_s": plain["wall_time_s"],
+        "wall_recorded_s": rec["wall_time_s"],
+        "overhead_ms_per_sim_s": 1e3 * extra / sim,
+    }

@@ -44,8 +44,9 @@ def reflex(domain: int) -> None:
     from skills.catalogue import get_machine
 
     with RosRuntime("reflex", domain_id=domain, localhost_only=True) as ros:
-        machine = RosMachine(ros.node, "bench", get_machine("cat-320"),
-                             tracker_factory=lambda: None)  # type: ignore[arg-type,return-value]
+        machine = RosMachine(
+            ros.node, "bench", get_machine("cat-320"), tracker_factory=lambda: None
+        )  # type: ignore[arg-type,return-value]
         machine.wait_ready(timeout_s=30.0)
         print("ready", flush=True)
         last = None
@@ -66,15 +67,24 @@ class _Rig:
         from executive.ros.runtime import publisher, subscription
 
         self.cv = cv
-        self.pubs = {rel: publisher(ros.node, f"/bench/{rel}", typ, QosKind.SENSOR) for rel, typ in
-                     (("points", "sensor_msgs/msg/PointCloud2"),
-                      ("pose", "geometry_msgs/msg/PoseStamped"),
-                      ("joint_states", "sensor_msgs/msg/JointState"))}
+        self.pubs = {
+            rel: publisher(ros.node, f"/bench/{rel}", typ, QosKind.SENSOR)
+            for rel, typ in (
+                ("points", "sensor_msgs/msg/PointCloud2"),
+                ("pose", "geometry_msgs/msg/PoseStamped"),
+                ("joint_states", "sensor_msgs/msg/JointState"),
+            )
+        }
         self.got = threading.Event()
         self.t_recv = 0.0
-        self.sub = subscription(ros.node, "/bench/joint_trajectory",
-                                "trajectory_msgs/msg/JointTrajectory", QosKind.COMMAND,
-                                self._on_trajectory, raw=True)
+        self.sub = subscription(
+            ros.node,
+            "/bench/joint_trajectory",
+            "trajectory_msgs/msg/JointTrajectory",
+            QosKind.COMMAND,
+            self._on_trajectory,
+            raw=True,
+        )
 
     def _on_trajectory(self, data: bytes) -> None:
         # decoded as SimNode decodes it: the figure includes the machine side's conversion
@@ -86,11 +96,13 @@ class _Rig:
         from skills.machine import BasePose, JointState
 
         cv = self.cv
-        self.pubs["pose"].publish(cv.to_ros("geometry_msgs/msg/PoseStamped",
-                                            cv.pose_msg(BasePose(0, 0, 0, 0, 0, 0, t))))
+        self.pubs["pose"].publish(
+            cv.to_ros("geometry_msgs/msg/PoseStamped", cv.pose_msg(BasePose(0, 0, 0, 0, 0, 0, t)))
+        )
         js = JointState((0.0, 0.2, -1.2, -1.0), (0.0,) * 4, t)
-        self.pubs["joint_states"].publish(cv.to_ros("sensor_msgs/msg/JointState",
-                                                    cv.joint_state_msg(js)))
+        self.pubs["joint_states"].publish(
+            cv.to_ros("sensor_msgs/msg/JointState", cv.joint_state_msg(js))
+        )
 
     def round_trip(self, cloud_msg: Any) -> float | None:
         self.got.clear()
@@ -120,9 +132,13 @@ def _measure(rig: _Rig, n_points: int, repeats: int) -> dict[str, float]:
             samples.append(dt)
         time.sleep(0.05)
     samples.sort()
-    return {"median_s": statistics.median(samples) if samples else float("nan"),
-            "p99_s": samples[min(len(samples) - 1, round(0.99 * (len(samples) - 1)))]
-            if samples else float("nan"), "lost": float(lost)}
+    return {
+        "median_s": statistics.median(samples) if samples else float("nan"),
+        "p99_s": samples[min(len(samples) - 1, round(0.99 * (len(samples) - 1)))]
+        if samples
+        else float("nan"),
+        "lost": float(lost),
+    }
 
 
 def _conversion_costs(ctx: Ctx) -> dict[str, float]:
@@ -132,31 +148,42 @@ def _conversion_costs(ctx: Ctx) -> dict[str, float]:
     cloud = cv.to_ros("sensor_msgs/msg/PointCloud2", cv.point_cloud_msg(pts, 1.0))
     traj = _trajectory(np.zeros(4))
     r = ctx.repeats(50, 5)
-    return {"cloud_to_ros_20k_s": Ctx.time(lambda: cv.to_ros(
-                "sensor_msgs/msg/PointCloud2", cv.point_cloud_msg(pts, 1.0)), r)["median_s"],
-            "cloud_from_msg_20k_s": Ctx.time(lambda: cv.cloud_from_msg(cloud), r)["median_s"],
-            "trajectory_to_ros_2001_s": Ctx.time(lambda: cv.to_ros(
-                "trajectory_msgs/msg/JointTrajectory", cv.trajectory_msg(traj)), r)["median_s"],
-            "trajectory_cdr_2001_s": Ctx.time(lambda: cv.trajectory_cdr(traj), r)["median_s"],
-            "trajectory_from_cdr_2001_s": Ctx.time(
-                lambda: cv.trajectory_from_cdr(cv.trajectory_cdr(traj)), r)["median_s"]}
+    return {
+        "cloud_to_ros_20k_s": Ctx.time(
+            lambda: cv.to_ros("sensor_msgs/msg/PointCloud2", cv.point_cloud_msg(pts, 1.0)), r
+        )["median_s"],
+        "cloud_from_msg_20k_s": Ctx.time(lambda: cv.cloud_from_msg(cloud), r)["median_s"],
+        "trajectory_to_ros_2001_s": Ctx.time(
+            lambda: cv.to_ros("trajectory_msgs/msg/JointTrajectory", cv.trajectory_msg(traj)), r
+        )["median_s"],
+        "trajectory_cdr_2001_s": Ctx.time(lambda: cv.trajectory_cdr(traj), r)["median_s"],
+        "trajectory_from_cdr_2001_s": Ctx.time(
+            lambda: cv.trajectory_from_cdr(cv.trajectory_cdr(traj)), r
+        )["median_s"],
+    }
 
 
 @benchmark("ros")
 def ros_round_trip(ctx: Ctx) -> dict[str, Any]:
     from executive.ros.runtime import RosRuntime
 
-    domain = 1 + secrets.randbelow(101)   # not seeded: concurrent runs must not share a domain
+    domain = 1 + secrets.randbelow(101)  # not seeded: concurrent runs must not share a domain
     env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    child = subprocess.Popen([sys.executable, "-m", "bench.bench_ros", "--reflex", "--domain",
-                              str(domain)], stdout=subprocess.PIPE, text=True, env=env)
+    child = subprocess.Popen(
+        [sys.executable, "-m", "bench.bench_ros", "--reflex", "--domain", str(domain)],
+        stdout=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     out: dict[str, Any] = {}
     try:
         with RosRuntime("bench", domain_id=domain, localhost_only=True) as ros:
             rig = _Rig(ros)
             ready = threading.Event()
-            threading.Thread(target=lambda: (child.stdout.readline(), ready.set()),  # type: ignore[union-attr]
-                             daemon=True).start()
+            threading.Thread(
+                target=lambda: (child.stdout.readline(), ready.set()),  # type: ignore[union-attr]
+                daemon=True,
+            ).start()
             while not ready.wait(0.05):
                 rig.state(0.0)
             repeats = ctx.repeats(40, 5)

@@ -38,7 +38,7 @@ def terrain_ops(ctx: Ctx) -> dict[str, Any]:
     n = 300 if ctx.quick else 3000
 
     def cuts() -> None:
-        t.heights[...] = fresh          # every run cuts untouched soil (costs ~0.1 ms)
+        t.heights[...] = fresh  # every run cuts untouched soil (costs ~0.1 ms)
         for k in range(n):
             x = 2.0 + 0.01 * (k % 400)
             y = -3.0 + 6.0 * ((k // 400) % 10) / 10
@@ -52,7 +52,7 @@ def terrain_ops(ctx: Ctx) -> dict[str, Any]:
             t.deposit(spots[k], 1.19, 35.0)
 
     steep = _site()
-    for x, y in spots[: n // 10]:        # vertical-sided 1 m boxes for the relax to slump
+    for x, y in spots[: n // 10]:  # vertical-sided 1 m boxes for the relax to slump
         steep.add_pile(rectangle((float(x), float(y)), 0.0, 1.0, 1.0), 1.0)
     steep_fresh = steep.heights.copy()
 
@@ -70,9 +70,14 @@ def terrain_ops(ctx: Ctx) -> dict[str, Any]:
     per_rel = rel["median_s"] / (n // 10)
     # the mix of a dig-dump cycle: ~200 cut steps, one deposit, one relax
     mixed = (200 * per_cut + per_dep + per_rel) / 202
-    return {"median_s": mixed, "ops_per_s": 1.0 / mixed, "cut_per_s": 1.0 / per_cut,
-            "deposit_per_s": 1.0 / per_dep, "relax_4x4m_per_s": 1.0 / per_rel,
-            "grid_cells": t.heights.size}
+    return {
+        "median_s": mixed,
+        "ops_per_s": 1.0 / mixed,
+        "cut_per_s": 1.0 / per_cut,
+        "deposit_per_s": 1.0 / per_dep,
+        "relax_4x4m_per_s": 1.0 / per_rel,
+        "grid_cells": t.heights.size,
+    }
 
 
 @benchmark("lidar")
@@ -93,8 +98,13 @@ def lidar_scans(ctx: Ctx) -> dict[str, Any]:
     origin = (-4.0, 0.0, 3.2)
     res = Ctx.time(lambda: scan(surface, origin, rot, cfg, rng, r_k), ctx.repeats(100, 10))
     pts = scan(surface, origin, rot, cfg, rng, r_k)
-    return {**res, "scans_per_s": 1.0 / res["median_s"], "rays": cfg.rows * cfg.columns,
-            "returns": len(pts), "goal_scans_per_s": 100}
+    return {
+        **res,
+        "scans_per_s": 1.0 / res["median_s"],
+        "rays": cfg.rows * cfg.columns,
+        "returns": len(pts),
+        "goal_scans_per_s": 100,
+    }
 
 
 def _cycles(n: int, *, eager: bool, observe: bool) -> tuple[float, float]:
@@ -114,7 +124,7 @@ def _cycles(n: int, *, eager: bool, observe: bool) -> tuple[float, float]:
             world.advance(0.1)
             if observe:
                 obs = m.observe()
-                if first and obs.cloud is not None:     # the MRSP reads the scan once a cycle
+                if first and obs.cloud is not None:  # the MRSP reads the scan once a cycle
                     _ = obs.cloud.points_map
                     first = False
         wall += time.perf_counter() - t0
@@ -126,8 +136,11 @@ def _cycles(n: int, *, eager: bool, observe: bool) -> tuple[float, float]:
 def sim_rtf(ctx: Ctx) -> dict[str, Any]:
     n = 1 if ctx.quick else 3
     out: dict[str, Any] = {}
-    for name, eager, observe in (("rtf", True, True), ("rtf_lazy", False, True),
-                                 ("rtf_physics", False, False)):
+    for name, eager, observe in (
+        ("rtf", True, True),
+        ("rtf_lazy", False, True),
+        ("rtf_physics", False, False),
+    ):
         runs = [_cycles(n, eager=eager, observe=observe) for _ in range(ctx.repeats(3, 1))]
         factors = sorted(s / w for s, w in runs)
         out[name] = factors[len(factors) // 2]

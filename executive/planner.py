@@ -451,8 +451,9 @@ def _dump_for(task: Task, pose: Pose2D) -> DumpSpec:
     return DumpSpec(d.mode, points_map_m=(best,), wait_timeout_s=d.wait_timeout_s)
 
 
-def _nearest_on_polyline(line: tuple[tuple[float, float, float], ...], pose: Pose2D
-                         ) -> tuple[float, float, float]:
+def _nearest_on_polyline(
+    line: tuple[tuple[float, float, float], ...], pose: Pose2D
+) -> tuple[float, float, float]:
     """The point of the spoil line nearest the route point (its height interpolated)."""
     best, best_d = line[0], math.inf
     for a, b in itertools.pairwise(line):

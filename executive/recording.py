@@ -47,21 +47,31 @@ PROFILE = "ros2"
 class Recorder:
     """Write an MCAP recording: ``with Recorder("run.mcap") as rec: rec.pose(t, "exc1", p)``."""
 
-    def __init__(self, path: str | Path, *, start_time_ns: int = 0,
-                 chunk_size: int = 1024 * 1024, compress: bool = True,
-                 cloud_period_s: float = 0.0) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        start_time_ns: int = 0,
+        chunk_size: int = 1024 * 1024,
+        compress: bool = True,
+        cloud_period_s: float = 0.0,
+    ) -> None:
         writer_mod: Any = require("mcap_ros2.writer", "mcap")
         mcap_writer: Any = require("mcap.writer", "mcap")
         self.filename = Path(path)
         if self.filename.suffix != ".mcap":
-            raise InputError("a recording must be an .mcap file", file=self.filename,
-                             field="--record", valid="a path ending in .mcap")
+            raise InputError(
+                "a recording must be an .mcap file",
+                file=self.filename,
+                field="--record",
+                valid="a path ending in .mcap",
+            )
         self.filename.parent.mkdir(parents=True, exist_ok=True)
         self._file = self.filename.open("wb")
-        compression = (mcap_writer.CompressionType.ZSTD if compress
-                       else mcap_writer.CompressionType.NONE)
-        self._writer = writer_mod.Writer(self._file, chunk_size=chunk_size,
-                                         compression=compression)
+        compression = (
+            mcap_writer.CompressionType.ZSTD if compress else mcap_writer.CompressionType.NONE
+        )
+        self._writer = writer_mod.Writer(self._file, chunk_size=chunk_size, compression=compression)
         self._schemas: dict[str, Any] = {}
         self.start_time_ns = start_time_ns
         self.counts: Counter[str] = Counter()
@@ -76,8 +86,12 @@ class Recorder:
     def __enter__(self) -> Recorder:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         self.close()
 
     def close(self) -> None:
@@ -110,8 +124,14 @@ class Recorder:
         """Write one message (plain form from ``executive.ros.conversions``) at sim time ``t_s``."""
         schema = self._schema(type_name)
         log_time = self._log_time(t_s)
-        self._writer.write_message(topic, schema, message, log_time=log_time,
-                                   publish_time=log_time, sequence=self.counts[topic])
+        self._writer.write_message(
+            topic,
+            schema,
+            message,
+            log_time=log_time,
+            publish_time=log_time,
+            sequence=self.counts[topic],
+        )
         self.counts[topic] += 1
 
     def write_cdr(self, topic: str, type_name: str, t_s: float, data: bytes) -> None:
@@ -120,11 +140,17 @@ class Recorder:
         schema = self._schema(type_name)
         raw, channels = self._writer._writer, self._writer._channel_ids  # mcap_ros2's own
         if topic not in channels:
-            channels[topic] = raw.register_channel(topic=topic, message_encoding="cdr",
-                                                   schema_id=schema.id)
+            channels[topic] = raw.register_channel(
+                topic=topic, message_encoding="cdr", schema_id=schema.id
+            )
         log_time = self._log_time(t_s)
-        raw.add_message(channel_id=channels[topic], log_time=log_time, publish_time=log_time,
-                        sequence=self.counts[topic], data=bytes(data))
+        raw.add_message(
+            channel_id=channels[topic],
+            log_time=log_time,
+            publish_time=log_time,
+            sequence=self.counts[topic],
+            data=bytes(data),
+        )
         self.counts[topic] += 1
 
     def _excavator(self, machine_id: str, rel: str, t_s: float, message: Mapping[str, Any]) -> None:
@@ -147,8 +173,12 @@ class Recorder:
     def joint_trajectory(self, t_s: float, machine_id: str, trajectory: JointTrajectory) -> None:
         """The trajectory (stamped ``t_s``, when it was started) and its phases/may_cut meta."""
         self._excavator(machine_id, "joint_trajectory/meta", t_s, cv.trajectory_meta(trajectory))
-        self.write_cdr(f"/{machine_id}/joint_trajectory", EXCAVATOR_TOPICS["joint_trajectory"][0],
-                       t_s, cv.trajectory_cdr(trajectory, t_s))
+        self.write_cdr(
+            f"/{machine_id}/joint_trajectory",
+            EXCAVATOR_TOPICS["joint_trajectory"][0],
+            t_s,
+            cv.trajectory_cdr(trajectory, t_s),
+        )
 
     def cmd_vel(self, t_s: float, machine_id: str, v_m_s: float, omega_rad_s: float) -> None:
         self._excavator(machine_id, "cmd_vel", t_s, cv.twist_msg(v_m_s, omega_rad_s))
@@ -184,25 +214,40 @@ class Recorder:
         self.bucket_load(t, machine_id, obs.bucket_load_m3)
         cloud = obs.cloud
         last = self._cloud_stamps.get(machine_id)
-        if cloud is not None and (last is None or (cloud.stamp_s != last and cloud.stamp_s - last
-                                                   >= self.cloud_period_s - 1e-9)):
+        if cloud is not None and (
+            last is None
+            or (cloud.stamp_s != last and cloud.stamp_s - last >= self.cloud_period_s - 1e-9)
+        ):
             self._cloud_stamps[machine_id] = cloud.stamp_s
             self.point_cloud(cloud.stamp_s, machine_id, cloud.points_map)
 
     # --- the site ------------------------------------------------------------------------------
 
-    def terrain_snapshot(self, t_s: float, heights_m: ArrayLike, origin_xy_m: tuple[float, float],
-                         resolution_m: float) -> None:
+    def terrain_snapshot(
+        self,
+        t_s: float,
+        heights_m: ArrayLike,
+        origin_xy_m: tuple[float, float],
+        resolution_m: float,
+    ) -> None:
         """The terrain height grid as an organised PointCloud2 (row i = y, column j = x, at cell
         centres from ``origin_xy_m``, the grid's lower-left corner): Foxglove draws it in 3D,
         coloured by z, and ``conversions.grid_from_cloud`` gives the grid back."""
         h = np.asarray(heights_m, dtype=float)
-        self.write(site_topic("terrain"), SITE_TOPICS["terrain"][0], t_s,
-                   cv.grid_cloud_msg(h, origin_xy_m, resolution_m, t_s))
+        self.write(
+            site_topic("terrain"),
+            SITE_TOPICS["terrain"][0],
+            t_s,
+            cv.grid_cloud_msg(h, origin_xy_m, resolution_m, t_s),
+        )
 
     def truck_pose(self, t_s: float, truck_id: str, pose: Pose2D, z_m: float = 0.0) -> None:
-        self.write(truck_pose_topic(truck_id), TRUCK_POSE[0], t_s,
-                   cv.truck_pose_msg(truck_id, pose, t_s, z_m))
+        self.write(
+            truck_pose_topic(truck_id),
+            TRUCK_POSE[0],
+            t_s,
+            cv.truck_pose_msg(truck_id, pose, t_s, z_m),
+        )
 
     def kpis(self, t_s: float, kpis: Mapping[str, Any]) -> None:
         """Fleet KPIs: the whole dict as JSON on ``/site/kpis`` (tables, replay), and each
@@ -215,8 +260,9 @@ class Recorder:
             elif isinstance(value, Mapping):
                 for key, v in value.items():
                     if _is_number(v):
-                        self.write(kpi_topic(name, key), "std_msgs/msg/Float64", t_s,
-                                   cv.float_msg(v))
+                        self.write(
+                            kpi_topic(name, key), "std_msgs/msg/Float64", t_s, cv.float_msg(v)
+                        )
 
 
 def _is_number(value: Any) -> bool:
@@ -224,6 +270,7 @@ def _is_number(value: Any) -> bool:
 
 
 # --- reading -----------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class TopicSummary:
@@ -260,8 +307,9 @@ def _open_reader(path: Path, f: Any) -> Any:
         reader = reader_mod.make_reader(f, decoder_factories=[decoder.DecoderFactory()])
         reader.get_header()
     except Exception as exc:  # the mcap library raises its own errors for non-MCAP bytes
-        raise InputError(f"not a readable MCAP file ({exc})", file=path,
-                         valid="a recording written by --record") from exc
+        raise InputError(
+            f"not a readable MCAP file ({exc})", file=path, valid="a recording written by --record"
+        ) from exc
     return reader
 
 
@@ -283,16 +331,32 @@ def read_summary(path: str | Path, *, start_time_ns: int = 0) -> RecordingSummar
         meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
         if summary is not None and summary.statistics is not None:
             stats = summary.statistics
-            topics = tuple(sorted(
-                (TopicSummary(ch.topic, summary.schemas[ch.schema_id].name,
-                              stats.channel_message_counts.get(cid, 0))
-                 for cid, ch in summary.channels.items()), key=lambda s: s.topic))
+            topics = tuple(
+                sorted(
+                    (
+                        TopicSummary(
+                            ch.topic,
+                            summary.schemas[ch.schema_id].name,
+                            stats.channel_message_counts.get(cid, 0),
+                        )
+                        for cid, ch in summary.channels.items()
+                    ),
+                    key=lambda s: s.topic,
+                )
+            )
             span = (stats.message_start_time, stats.message_end_time)
         else:
             topics, span = _scan(reader)
     to_s = 1e-9
-    return RecordingSummary(p, profile, topics, (span[0] - start_time_ns) * to_s,
-                            (span[1] - start_time_ns) * to_s, p.stat().st_size, meta)
+    return RecordingSummary(
+        p,
+        profile,
+        topics,
+        (span[0] - start_time_ns) * to_s,
+        (span[1] - start_time_ns) * to_s,
+        p.stat().st_size,
+        meta,
+    )
 
 
 def _scan(reader: Any) -> tuple[tuple[TopicSummary, ...], tuple[int, int]]:
@@ -308,13 +372,15 @@ def _scan(reader: Any) -> tuple[tuple[TopicSummary, ...], tuple[int, int]]:
     return topics, (lo or 0, hi or 0)
 
 
-def read_messages(path: str | Path, topics: list[str] | None = None, *,
-                  start_time_ns: int = 0) -> Iterator[tuple[str, float, Any]]:
+def read_messages(
+    path: str | Path, topics: list[str] | None = None, *, start_time_ns: int = 0
+) -> Iterator[tuple[str, float, Any]]:
     """(topic, sim time s, decoded message) for ``topics`` (all when None), in log-time order.
     Messages decode to objects with the ROS field names, which ``conversions`` reads."""
     p = _check_file(path)
     with p.open("rb") as f:
         reader = _open_reader(p, f)
         for _, channel, message, decoded in reader.iter_decoded_messages(
-                topics=topics, log_time_order=True):
+            topics=topics, log_time_order=True
+        ):
             yield channel.topic, (message.log_time - start_time_ns) * 1e-9, decoded

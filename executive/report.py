@@ -54,8 +54,10 @@ def regions_meeting_end(terrain: Any, plan: Plan) -> tuple[int, int, list[str]]:
         if sub.end.holds(h, mean, sub.target_height_m):
             ok += 1
         else:
-            failing.append(f"{sub.id}: highest {h:.2f} m, average {mean:.2f} m, "
-                           f"goal {sub.target_height_m:.2f} m")
+            failing.append(
+                f"{sub.id}: highest {h:.2f} m, average {mean:.2f} m, "
+                f"goal {sub.target_height_m:.2f} m"
+            )
     return ok, len(plan.subtasks), failing
 
 

@@ -82,8 +82,9 @@ def build_world(
     world = World(terrain, seed=opts.seed)
     # the bucket starts curled, 1 m above the material: a tall pile would hold the carry pose
     lift = max(task.top_height_m, task.target_height_m) - base_height + 1.0
-    world.add_excavator(excavator_id, model, start, tracker_factory=MPCTracker,
-                        joints_rad=ready_pose(model, lift))
+    world.add_excavator(
+        excavator_id, model, start, tracker_factory=MPCTracker, joints_rad=ready_pose(model, lift)
+    )
     if is_truck_task(task):
         from executive.trucks import add_truck_pool
         from sim.truck import TruckSpec

@@ -138,8 +138,10 @@ class Session:
         ctx = self.context
         keys = list(ctx.dump_views)
         arrays: dict[str, Any] = {
-            "world": blob, "memory_heights": ctx.memory.heights,
-            "memory_carved": ctx.memory.carved, "view_keys": np.array(json.dumps(keys)),
+            "world": blob,
+            "memory_heights": ctx.memory.heights,
+            "memory_carved": ctx.memory.carved,
+            "view_keys": np.array(json.dumps(keys)),
         }
         arrays |= {f"view_{i}": np.asarray(ctx.dump_views[k]) for i, k in enumerate(keys)}
         with open(path, "wb") as fh:
@@ -153,8 +155,11 @@ class Session:
             world.write_bytes(data["world"].tobytes())
             self.world.restore_checkpoint(world)
             keys = [tuple(k) for k in json.loads(str(data["view_keys"]))]
-            self._known = (data["memory_heights"].copy(), data["memory_carved"].copy(),
-                           {k: data[f"view_{i}"].copy() for i, k in enumerate(keys)})
+            self._known = (
+                data["memory_heights"].copy(),
+                data["memory_carved"].copy(),
+                {k: data[f"view_{i}"].copy() for i, k in enumerate(keys)},
+            )
 
     # -- wiring ---------------------------------------------------------------------------
     def build_tree(self) -> py_trees.trees.BehaviourTree:
@@ -186,7 +191,7 @@ class Session:
                 options=CompileOptions(backend=self.cfg.backend),
             )
         known = getattr(self, "_known", None)
-        if known is not None:      # resumed: what the excavator knew when it was checkpointed
+        if known is not None:  # resumed: what the excavator knew when it was checkpointed
             self.context.memory.heights[:], self.context.memory.carved[:] = known[0], known[1]
             self.context.dump_views.update(known[2])
         tree = py_trees.trees.BehaviourTree(root)

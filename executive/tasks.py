@@ -258,8 +258,14 @@ def _xyz_list(d: Fields, key: str, minimum: int) -> tuple[tuple[float, float, fl
         raise d.fail(key, f"expected a list of at least {minimum} [x, y, z] points in metres")
     pts = []
     for i, p in enumerate(raw):
-        finite = isinstance(p, list) and len(p) == 3 and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in p)
+        finite = (
+            isinstance(p, list)
+            and len(p) == 3
+            and all(
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                for v in p
+            )
+        )
         if not finite:
             raise d.fail(key, f"item {i} is {p!r}", valid="[x, y, z] in metres")
         pts.append((float(p[0]), float(p[1]), float(p[2])))

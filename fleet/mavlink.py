@@ -44,7 +44,7 @@ _F = 1.0 / 298.257223563
 _E2 = _F * (2.0 - _F)
 
 FORCE_DISARM_MAGIC = 21196
-COMPONENT_ID = 1            # MAV_COMP_ID_AUTOPILOT1: the vehicle's own controller
+COMPONENT_ID = 1  # MAV_COMP_ID_AUTOPILOT1: the vehicle's own controller
 MAV_TYPE_GROUND_ROVER = 10
 MAV_AUTOPILOT_GENERIC = 0
 MAV_CMD_DO_PAUSE_CONTINUE = 193
@@ -75,8 +75,12 @@ class VehicleMode(str, Enum):
         return list(VehicleMode).index(self)
 
 
-_MAV_STATE = {VehicleMode.WORKING: 4, VehicleMode.IDLE: 3, VehicleMode.PAUSED: 3,
-              VehicleMode.ESTOPPED: 6}   # MAV_STATE_ACTIVE, STANDBY, STANDBY, EMERGENCY
+_MAV_STATE = {
+    VehicleMode.WORKING: 4,
+    VehicleMode.IDLE: 3,
+    VehicleMode.PAUSED: 3,
+    VehicleMode.ESTOPPED: 6,
+}  # MAV_STATE_ACTIVE, STANDBY, STANDBY, EMERGENCY
 
 
 @dataclass(frozen=True)
@@ -87,9 +91,9 @@ class VehicleTelemetry:
     y_m: float
     z_m: float
     heading_rad: float
-    vx_m_s: float = 0.0          # east
-    vy_m_s: float = 0.0          # north
-    vz_m_s: float = 0.0          # up
+    vx_m_s: float = 0.0  # east
+    vy_m_s: float = 0.0  # north
+    vz_m_s: float = 0.0  # up
     mode: VehicleMode = VehicleMode.WORKING
     localisation_ok: bool = True
     lidar_ok: bool = True
@@ -104,11 +108,15 @@ class CommandEvent:
 
 # --- geodesy -----------------------------------------------------------------------------------
 
+
 def _ecef(lat_deg: float, lon_deg: float, h_m: float) -> tuple[float, float, float]:
     lat, lon = math.radians(lat_deg), math.radians(lon_deg)
     n = _A / math.sqrt(1.0 - _E2 * math.sin(lat) ** 2)
-    return ((n + h_m) * math.cos(lat) * math.cos(lon), (n + h_m) * math.cos(lat) * math.sin(lon),
-            (n * (1.0 - _E2) + h_m) * math.sin(lat))
+    return (
+        (n + h_m) * math.cos(lat) * math.cos(lon),
+        (n + h_m) * math.cos(lat) * math.sin(lon),
+        (n * (1.0 - _E2) + h_m) * math.sin(lat),
+    )
 
 
 def _geodetic(x: float, y: float, z: float) -> tuple[float, float, float]:
@@ -123,8 +131,9 @@ def _geodetic(x: float, y: float, z: float) -> tuple[float, float, float]:
     return math.degrees(lat), math.degrees(lon), h
 
 
-def enu_to_geodetic(east_m: float, north_m: float, up_m: float,
-                    origin: tuple[float, float, float]) -> tuple[float, float, float]:
+def enu_to_geodetic(
+    east_m: float, north_m: float, up_m: float, origin: tuple[float, float, float]
+) -> tuple[float, float, float]:
     """(lat deg, lon deg, height m) of a point given in the ENU frame at ``origin``."""
     lat0, lon0 = math.radians(origin[0]), math.radians(origin[1])
     x0, y0, z0 = _ecef(*origin)
@@ -135,16 +144,20 @@ def enu_to_geodetic(east_m: float, north_m: float, up_m: float,
     return _geodetic(x0 + dx, y0 + dy, z0 + dz)
 
 
-def geodetic_to_enu(lat_deg: float, lon_deg: float, h_m: float,
-                    origin: tuple[float, float, float]) -> tuple[float, float, float]:
+def geodetic_to_enu(
+    lat_deg: float, lon_deg: float, h_m: float, origin: tuple[float, float, float]
+) -> tuple[float, float, float]:
     """The inverse of ``enu_to_geodetic``."""
     lat0, lon0 = math.radians(origin[0]), math.radians(origin[1])
     x0, y0, z0 = _ecef(*origin)
     x, y, z = _ecef(lat_deg, lon_deg, h_m)
     dx, dy, dz = x - x0, y - y0, z - z0
     sl, cl, sp, cp = math.sin(lon0), math.cos(lon0), math.sin(lat0), math.cos(lat0)
-    return (-sl * dx + cl * dy, -sp * cl * dx - sp * sl * dy + cp * dz,
-            cp * cl * dx + cp * sl * dy + sp * dz)
+    return (
+        -sl * dx + cl * dy,
+        -sp * cl * dx - sp * sl * dy + cp * dz,
+        cp * cl * dx + cp * sl * dy + sp * dz,
+    )
 
 
 def compass_cdeg(heading_rad: float) -> int:
@@ -152,18 +165,26 @@ def compass_cdeg(heading_rad: float) -> int:
     return round((90.0 - math.degrees(heading_rad)) * 100.0) % 36000
 
 
-def global_position_fields(t_s: float, state: VehicleTelemetry,
-                           origin: tuple[float, float, float]) -> dict[str, int]:
+def global_position_fields(
+    t_s: float, state: VehicleTelemetry, origin: tuple[float, float, float]
+) -> dict[str, int]:
     """GLOBAL_POSITION_INT fields: degE7, mm, cm/s (NED velocities), cdeg."""
     lat, lon, h = enu_to_geodetic(state.x_m, state.y_m, state.z_m, origin)
-    return {"time_boot_ms": int(t_s * 1000.0) & 0xFFFFFFFF,
-            "lat": round(lat * 1e7), "lon": round(lon * 1e7),
-            "alt": round(h * 1000.0), "relative_alt": round(state.z_m * 1000.0),
-            "vx": round(state.vy_m_s * 100.0), "vy": round(state.vx_m_s * 100.0),
-            "vz": round(-state.vz_m_s * 100.0), "hdg": compass_cdeg(state.heading_rad)}
+    return {
+        "time_boot_ms": int(t_s * 1000.0) & 0xFFFFFFFF,
+        "lat": round(lat * 1e7),
+        "lon": round(lon * 1e7),
+        "alt": round(h * 1000.0),
+        "relative_alt": round(state.z_m * 1000.0),
+        "vx": round(state.vy_m_s * 100.0),
+        "vy": round(state.vx_m_s * 100.0),
+        "vz": round(-state.vz_m_s * 100.0),
+        "hdg": compass_cdeg(state.heading_rad),
+    }
 
 
 # --- the bridge --------------------------------------------------------------------------------
+
 
 def _mavutil() -> Any:
     """pymavlink's mavutil speaking MAVLink 2 (signing needs it) with the common dialect."""
@@ -178,32 +199,49 @@ def check_url(url: str) -> str:
     """A MAVLink URL the bridge can open (``udpout:HOST:PORT`` or ``tcp:HOST:PORT``)."""
     host, _, port = url.partition(":")[2].rpartition(":")
     if not url.startswith(("udpout:", "tcp:")) or not host or not port.isdigit():
-        raise InputError(f"MAVLink URL {url!r} is not supported", field="--mavlink",
-                         valid="udpout:HOST:PORT (e.g. udpout:127.0.0.1:14550) or tcp:HOST:PORT")
+        raise InputError(
+            f"MAVLink URL {url!r} is not supported",
+            field="--mavlink",
+            valid="udpout:HOST:PORT (e.g. udpout:127.0.0.1:14550) or tcp:HOST:PORT",
+        )
     return url
 
 
-def _check_config(url: str, vehicles: Mapping[str, int], gcs_system_id: int,
-                  signing_key: bytes | None) -> None:
+def _check_config(
+    url: str, vehicles: Mapping[str, int], gcs_system_id: int, signing_key: bytes | None
+) -> None:
     check_url(url)
     ids = list(vehicles.values())
     bad = [f"{v}={i}" for v, i in vehicles.items() if not 1 <= int(i) <= 255]
     if bad or len(set(ids)) != len(ids) or gcs_system_id in ids:
-        raise InputError(f"MAVLink system ids must be distinct, 1-255 and not the ground "
-                         f"station's ({gcs_system_id}): {dict(vehicles)}", field="vehicles")
+        raise InputError(
+            f"MAVLink system ids must be distinct, 1-255 and not the ground "
+            f"station's ({gcs_system_id}): {dict(vehicles)}",
+            field="vehicles",
+        )
     if signing_key is not None and len(signing_key) != 32:
-        raise InputError(f"a MAVLink 2 signing key has 32 bytes, got {len(signing_key)}",
-                         field="signing_key", valid="32 bytes (e.g. sha256 of a passphrase)")
+        raise InputError(
+            f"a MAVLink 2 signing key has 32 bytes, got {len(signing_key)}",
+            field="signing_key",
+            valid="32 bytes (e.g. sha256 of a passphrase)",
+        )
 
 
 class MavlinkBridge:
     """A site's vehicles as MAVLink systems; call ``send`` each tick and ``poll`` for commands."""
 
-    def __init__(self, url: str, *, vehicles: Mapping[str, int],
-                 site_origin: tuple[float, float, float], gcs_system_id: int = 255,
-                 signing_key: bytes | None = None,
-                 on_command: Callable[[str, Command], bool | None] | None = None,
-                 heartbeat_hz: float = 1.0, position_hz: float = 5.0) -> None:
+    def __init__(
+        self,
+        url: str,
+        *,
+        vehicles: Mapping[str, int],
+        site_origin: tuple[float, float, float],
+        gcs_system_id: int = 255,
+        signing_key: bytes | None = None,
+        on_command: Callable[[str, Command], bool | None] | None = None,
+        heartbeat_hz: float = 1.0,
+        position_hz: float = 5.0,
+    ) -> None:
         _check_config(url, vehicles, gcs_system_id, signing_key)
         mavutil = _mavutil()
         self.site_origin = site_origin
@@ -214,12 +252,16 @@ class MavlinkBridge:
         self.system_ids = dict(vehicles)
         self._links: dict[str, Any] = {}
         for vehicle_id, sysid in vehicles.items():
-            conn = mavutil.mavlink_connection(url, source_system=int(sysid),
-                                              source_component=COMPONENT_ID)
+            conn = mavutil.mavlink_connection(
+                url, source_system=int(sysid), source_component=COMPONENT_ID
+            )
             if signing_key is not None:
                 # let unsigned messages through pymavlink so this class can refuse, log and ACK
-                conn.setup_signing(signing_key, sign_outgoing=True,
-                                   allow_unsigned_callback=lambda _mav, _msg_id: True)
+                conn.setup_signing(
+                    signing_key,
+                    sign_outgoing=True,
+                    allow_unsigned_callback=lambda _mav, _msg_id: True,
+                )
             self._links[vehicle_id] = conn
         self._next: dict[tuple[str, str], float] = {}
         self.refused: Counter[str] = Counter()
@@ -229,8 +271,12 @@ class MavlinkBridge:
     def __enter__(self) -> MavlinkBridge:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         self.close()
 
     def close(self) -> None:
@@ -252,29 +298,40 @@ class MavlinkBridge:
         for vehicle_id, state in states.items():
             conn = self._links.get(vehicle_id)
             if conn is None:
-                raise InputError(f"vehicle {vehicle_id!r} has no MAVLink system id",
-                                 field="vehicles", valid=", ".join(sorted(self._links)))
+                raise InputError(
+                    f"vehicle {vehicle_id!r} has no MAVLink system id",
+                    field="vehicles",
+                    valid=", ".join(sorted(self._links)),
+                )
             if self._due(vehicle_id, "heartbeat", t_s):
                 self._heartbeat(conn, state)
                 self._sys_status(conn, state)
             if self._due(vehicle_id, "position", t_s):
                 conn.mav.global_position_int_send(
-                    **global_position_fields(t_s, state, self.site_origin))
+                    **global_position_fields(t_s, state, self.site_origin)
+                )
                 self.sent["GLOBAL_POSITION_INT"] += 1
 
     def _heartbeat(self, conn: Any, state: VehicleTelemetry) -> None:
         base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | MAV_MODE_FLAG_AUTO_ENABLED
         if state.mode in (VehicleMode.WORKING, VehicleMode.PAUSED):
             base |= MAV_MODE_FLAG_SAFETY_ARMED
-        conn.mav.heartbeat_send(MAV_TYPE_GROUND_ROVER, MAV_AUTOPILOT_GENERIC, base,
-                                state.mode.code, _MAV_STATE[state.mode])
+        conn.mav.heartbeat_send(
+            MAV_TYPE_GROUND_ROVER,
+            MAV_AUTOPILOT_GENERIC,
+            base,
+            state.mode.code,
+            _MAV_STATE[state.mode],
+        )
         self.sent["HEARTBEAT"] += 1
 
     def _sys_status(self, conn: Any, state: VehicleTelemetry) -> None:
         present = SENSOR_GPS | SENSOR_LASER_POSITION | SENSOR_MOTOR_OUTPUTS
-        health = ((SENSOR_GPS if state.localisation_ok else 0)
-                  | (SENSOR_LASER_POSITION if state.lidar_ok else 0)
-                  | (SENSOR_MOTOR_OUTPUTS if state.mode is not VehicleMode.ESTOPPED else 0))
+        health = (
+            (SENSOR_GPS if state.localisation_ok else 0)
+            | (SENSOR_LASER_POSITION if state.lidar_ok else 0)
+            | (SENSOR_MOTOR_OUTPUTS if state.mode is not VehicleMode.ESTOPPED else 0)
+        )
         # no battery on a diesel machine: voltage UINT16_MAX, current and remaining -1 (unknown)
         conn.mav.sys_status_send(present, present, health, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0)
         self.sent["SYS_STATUS"] += 1
@@ -301,8 +358,16 @@ class MavlinkBridge:
         refusal = self._refusal(msg)
         if refusal is not None:
             self.refused[refusal] += 1
-            log.warning("%s (sysid %d): refused %s command %d from %d/%d: %s", vehicle_id, sysid,
-                        kind, msg.command, msg.get_srcSystem(), msg.get_srcComponent(), refusal)
+            log.warning(
+                "%s (sysid %d): refused %s command %d from %d/%d: %s",
+                vehicle_id,
+                sysid,
+                kind,
+                msg.command,
+                msg.get_srcSystem(),
+                msg.get_srcComponent(),
+                refusal,
+            )
             self._ack(conn, msg, MAV_RESULT_DENIED)
             return None
         command = _command_of(msg)
@@ -336,16 +401,20 @@ class MavlinkBridge:
         return True
 
     def _ack(self, conn: Any, msg: Any, result: int) -> None:
-        conn.mav.command_ack_send(msg.command, result, 0, 0, msg.get_srcSystem(),
-                                  msg.get_srcComponent())
+        conn.mav.command_ack_send(
+            msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+        )
         self.sent["COMMAND_ACK"] += 1
 
 
 def _command_of(msg: Any) -> Command | None:
     if msg.command == MAV_CMD_DO_PAUSE_CONTINUE:
         return {0.0: Command.PAUSE, 1.0: Command.RESUME}.get(float(msg.param1))
-    if msg.command == MAV_CMD_COMPONENT_ARM_DISARM and float(msg.param1) == 0.0 and \
-            round(msg.param2) == FORCE_DISARM_MAGIC:
+    if (
+        msg.command == MAV_CMD_COMPONENT_ARM_DISARM
+        and float(msg.param1) == 0.0
+        and round(msg.param2) == FORCE_DISARM_MAGIC
+    ):
         return Command.ESTOP
     return None
 

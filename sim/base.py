@@ -22,10 +22,10 @@ from skills.geometry import Pose2D
 
 @dataclass(frozen=True)
 class BaseParams:
-    lag_s: float = 0.3                  # travel motors respond slower than the arm
+    lag_s: float = 0.3  # travel motors respond slower than the arm
     dead_band_ma: float = 200.0
     max_current_ma: float = 600.0
-    samples_per_track: int = 5          # terrain samples along each track for the plane fit
+    samples_per_track: int = 5  # terrain samples along each track for the plane fit
 
 
 class BaseDrive:
@@ -34,8 +34,9 @@ class BaseDrive:
     def __init__(self, model: MachineModel, pose: Pose2D, params: BaseParams) -> None:
         self.model = model
         self.params = params
-        self.table: ValveTable = track_table(model, dead_band_ma=params.dead_band_ma,
-                                             max_current_ma=params.max_current_ma)
+        self.table: ValveTable = track_table(
+            model, dead_band_ma=params.dead_band_ma, max_current_ma=params.max_current_ma
+        )
         self.half_gauge = model.track_gauge_m / 2.0
         self.x, self.y, self.yaw = float(pose.x), float(pose.y), float(pose.heading_rad)
         self.v_left = self.v_right = 0.0
@@ -47,7 +48,7 @@ class BaseDrive:
         xs = np.linspace(-model.track_length_m / 2, model.track_length_m / 2, n)
         self._local = np.array([(x, s * self.half_gauge) for s in (-1.0, 1.0) for x in xs])
         design = np.column_stack([np.ones(len(self._local)), self._local])
-        self._pinv = np.linalg.pinv(design)          # (3, 2n): heights -> (z0, dz/dx, dz/dy)
+        self._pinv = np.linalg.pinv(design)  # (3, 2n): heights -> (z0, dz/dx, dz/dy)
         self._fit_key: tuple[float, float, float, int] | None = None
 
     @property
@@ -109,8 +110,22 @@ class BaseDrive:
 
 def _rotation(roll: float, pitch: float, yaw: float) -> tuple[float, ...]:
     """Row-major Rz(yaw) Ry(pitch) Rx(roll)."""
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
-    return (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
-            sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
-            -sp, cp * sr, cp * cr)
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(roll),
+        math.sin(roll),
+        math.cos(pitch),
+        math.sin(pitch),
+        math.cos(yaw),
+        math.sin(yaw),
+    )
+    return (
+        cy * cp,
+        cy * sp * sr - sy * cr,
+        cy * sp * cr + sy * sr,
+        sy * cp,
+        sy * sp * sr + cy * cr,
+        sy * sp * cr - cy * sr,
+        -sp,
+        cp * sr,
+        cp * cr,
+    )

@@ -33,6 +33,7 @@ FORMAT = "digsite-sim-checkpoint/1"
 
 # -- machine models -----------------------------------------------------------------------------
 
+
 def model_to_dict(model: MachineModel) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for f in fields(model):
@@ -74,6 +75,7 @@ def import_factory(name: str) -> TrackerFactory:
 
 # -- save ---------------------------------------------------------------------------------------
 
+
 def save(world: World, path: Path) -> Path:
     world._pending.flush()
     arrays: dict[str, np.ndarray] = {}
@@ -85,12 +87,17 @@ def save(world: World, path: Path) -> Path:
     if t.hard_z is not None:
         arrays["terrain_hard"] = t.hard_z
     meta: dict[str, Any] = {
-        "format": FORMAT, "fingerprint": world.fingerprint(), "seed": world.seed,
-        "soil": asdict(world.soil), "dt": world.physics_dt_s,
+        "format": FORMAT,
+        "fingerprint": world.fingerprint(),
+        "seed": world.seed,
+        "soil": asdict(world.soil),
+        "dt": world.physics_dt_s,
         "frame_rate_hz": 1.0 / (world.steps_per_frame * world.physics_dt_s),
-        "steps": world.steps, "origin": list(t.origin_xy), "res": t.resolution_m,
-        "terrain_version": t.version, "budget": {"spill_m3": world._budget.spill_m3,
-                                                 "spills": world._budget.spills},
+        "steps": world.steps,
+        "origin": list(t.origin_xy),
+        "res": t.resolution_m,
+        "terrain_version": t.version,
+        "budget": {"spill_m3": world._budget.spill_m3, "spills": world._budget.spills},
         "scenario": world._scenario,
         "machines": [_machine_state(m, arrays) for m in world.machines.values()],
         "trucks": [_truck_state(tr, arrays) for tr in world.trucks.values()],
@@ -107,15 +114,35 @@ def _machine_state(m: SimMachine, arrays: dict[str, np.ndarray]) -> dict[str, An
     a, b = m.arm, m.base
     pre = f"m{m.index}_"
     st: dict[str, Any] = {
-        "id": m.id, "tracker_factory": factory_name(m.tracker_factory),
-        "arm": {"q": a.q, "v": a.v, "current": a.current_ma, "at_limit": a.at_limit,
-                "gain": a.gain, "pid": [list(p.state()) for p in a.pids]},
-        "base": {"x": b.x, "y": b.y, "yaw": b.yaw, "v_left": b.v_left, "v_right": b.v_right,
-                 "cur_left": b.cur_left, "cur_right": b.cur_right, "gain": b.gain, "z": b.z,
-                 "roll": b.roll, "pitch": b.pitch, "rot": list(b.rot),
-                 "fit_key": None if b._fit_key is None else list(b._fit_key)},
-        "bucket_m3": m.bucket_m3, "lidar_alive": m.lidar_alive,
-        "localisation_ok": m.localisation_ok, "dumps": m.dumps,
+        "id": m.id,
+        "tracker_factory": factory_name(m.tracker_factory),
+        "arm": {
+            "q": a.q,
+            "v": a.v,
+            "current": a.current_ma,
+            "at_limit": a.at_limit,
+            "gain": a.gain,
+            "pid": [list(p.state()) for p in a.pids],
+        },
+        "base": {
+            "x": b.x,
+            "y": b.y,
+            "yaw": b.yaw,
+            "v_left": b.v_left,
+            "v_right": b.v_right,
+            "cur_left": b.cur_left,
+            "cur_right": b.cur_right,
+            "gain": b.gain,
+            "z": b.z,
+            "roll": b.roll,
+            "pitch": b.pitch,
+            "rot": list(b.rot),
+            "fit_key": None if b._fit_key is None else list(b._fit_key),
+        },
+        "bucket_m3": m.bucket_m3,
+        "lidar_alive": m.lidar_alive,
+        "localisation_ok": m.localisation_ok,
+        "dumps": m.dumps,
         "last_dump": None if m.last_dump is None else asdict(m.last_dump),
         "good_frame": None if m._good_frame is None else _frame_dict(m._good_frame),
         "teeth": list(m._teeth),
@@ -132,17 +159,29 @@ def _machine_state(m: SimMachine, arrays: dict[str, np.ndarray]) -> dict[str, An
 
 
 def _frame_dict(fs: Any) -> dict[str, Any]:
-    return {"frame": fs.frame, "stamp_s": fs.stamp_s, "base": list(fs.base),
-            "base_rot": list(fs.base_rot), "swing_rad": fs.swing_rad,
-            "mount_m": list(fs.mount_m), "tilt_deg": fs.tilt_deg}
+    return {
+        "frame": fs.frame,
+        "stamp_s": fs.stamp_s,
+        "base": list(fs.base),
+        "base_rot": list(fs.base_rot),
+        "swing_rad": fs.swing_rad,
+        "mount_m": list(fs.mount_m),
+        "tilt_deg": fs.tilt_deg,
+    }
 
 
 def _frame_from(f: dict[str, Any]) -> Any:
     from sim.sensors import FrameState
 
-    return FrameState(int(f["frame"]), float(f["stamp_s"]), tuple(f["base"]),
-                      tuple(f["base_rot"]), float(f["swing_rad"]), tuple(f["mount_m"]),
-                      float(f["tilt_deg"]))
+    return FrameState(
+        int(f["frame"]),
+        float(f["stamp_s"]),
+        tuple(f["base"]),
+        tuple(f["base_rot"]),
+        float(f["swing_rad"]),
+        tuple(f["mount_m"]),
+        float(f["tilt_deg"]),
+    )
 
 
 def _traj_state(m: SimMachine, arrays: dict[str, np.ndarray], pre: str) -> dict[str, Any] | None:
@@ -155,36 +194,56 @@ def _traj_state(m: SimMachine, arrays: dict[str, np.ndarray], pre: str) -> dict[
     arrays[pre + "traj_v"] = np.asarray(tr.velocities_rad_s, dtype=float)
     if tr.may_cut is not None:
         arrays[pre + "traj_cut"] = np.asarray(tr.may_cut, dtype=bool)
-    return {"label": tr.label, "phases": [list(p) for p in tr.phases], "steps": run.steps,
-            "k": run.k, "err_steps": run.err_steps, "stall_steps": run.stall_steps}
+    return {
+        "label": tr.label,
+        "phases": [list(p) for p in tr.phases],
+        "steps": run.steps,
+        "k": run.k,
+        "err_steps": run.err_steps,
+        "stall_steps": run.stall_steps,
+    }
 
 
-def _base_run_state(m: SimMachine, arrays: dict[str, np.ndarray], pre: str
-                    ) -> dict[str, Any] | None:
+def _base_run_state(
+    m: SimMachine, arrays: dict[str, np.ndarray], pre: str
+) -> dict[str, Any] | None:
     run = m._base_run
     if run is None:
         return None
     get = getattr(run.tracker, "state_dict", None)
     if get is None:
-        raise SimulationError(f"cannot checkpoint '{m.id}' while it drives a base path: its "
-                              f"tracker {type(run.tracker).__name__} has no state_dict(); "
-                              f"checkpoint between commands")
+        raise SimulationError(
+            f"cannot checkpoint '{m.id}' while it drives a base path: its "
+            f"tracker {type(run.tracker).__name__} has no state_dict(); "
+            f"checkpoint between commands"
+        )
     p = run.path
     arrays[pre + "path_poses"] = np.asarray(p.poses, dtype=float)
     arrays[pre + "path_rev"] = np.asarray(p.reverse, dtype=bool)
-    return {"speed_limit_m_s": p.speed_limit_m_s, "goal_tolerance_m": p.goal_tolerance_m,
-            "goal_tolerance_rad": p.goal_tolerance_rad, "label": p.label,
-            "tracker": get()}
+    return {
+        "speed_limit_m_s": p.speed_limit_m_s,
+        "goal_tolerance_m": p.goal_tolerance_m,
+        "goal_tolerance_rad": p.goal_tolerance_rad,
+        "label": p.label,
+        "tracker": get(),
+    }
 
 
 def _truck_state(tr: Any, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
     arrays[f"truck_{tr.id}_load"] = tr.load
-    return {"id": tr.id, "pose": [tr.pose.x, tr.pose.y, tr.pose.heading_rad],
-            "ground_z_m": tr.ground_z_m, "spotted": tr.spotted, "on_site": tr.on_site,
-            "hauled_m3": tr.hauled_m3, "version": tr.version}
+    return {
+        "id": tr.id,
+        "pose": [tr.pose.x, tr.pose.y, tr.pose.heading_rad],
+        "ground_z_m": tr.ground_z_m,
+        "spotted": tr.spotted,
+        "on_site": tr.on_site,
+        "hauled_m3": tr.hauled_m3,
+        "version": tr.version,
+    }
 
 
 # -- load ---------------------------------------------------------------------------------------
+
 
 def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     try:
@@ -196,8 +255,9 @@ def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         raise SimulationError(f"{path}: not a simulator checkpoint (no 'meta' record)")
     meta = json.loads(str(arrays["meta"]))
     if meta.get("format") != FORMAT:
-        raise SimulationError(f"{path}: checkpoint format {meta.get('format')!r}, "
-                              f"this simulator reads {FORMAT!r}")
+        raise SimulationError(
+            f"{path}: checkpoint format {meta.get('format')!r}, this simulator reads {FORMAT!r}"
+        )
     return meta, arrays
 
 
@@ -205,13 +265,16 @@ def restore_into(world: World, path: Path) -> None:
     meta, arrays = _read(path)
     mine = world.fingerprint()
     if meta["fingerprint"] != mine:
-        raise SimulationError(f"{path}: checkpoint of another scenario (fingerprint "
-                              f"{meta['fingerprint']}, this world is {mine}); nothing restored")
+        raise SimulationError(
+            f"{path}: checkpoint of another scenario (fingerprint "
+            f"{meta['fingerprint']}, this world is {mine}); nothing restored"
+        )
     _apply(world, meta, arrays, path)
 
 
-def load(path: Path, *, expected_fingerprint: str | None,
-         tracker_factory: TrackerFactory | None) -> World:
+def load(
+    path: Path, *, expected_fingerprint: str | None, tracker_factory: TrackerFactory | None
+) -> World:
     from sim.arm import ArmParams
     from sim.base import BaseParams
     from sim.lidar import LidarConfig
@@ -224,13 +287,24 @@ def load(path: Path, *, expected_fingerprint: str | None,
 
     meta, arrays = _read(path)
     if expected_fingerprint is not None and meta["fingerprint"] != expected_fingerprint:
-        raise SimulationError(f"{path}: checkpoint of another scenario (fingerprint "
-                              f"{meta['fingerprint']}, expected {expected_fingerprint})")
-    terrain = Terrain(arrays["initial_heights"], origin_xy=tuple(meta["origin"]),
-                      resolution_m=meta["res"], ground=arrays["initial_ground"],
-                      hard_z=arrays.get("terrain_hard"))
-    world = World(terrain, seed=meta["seed"], soil=SoilParams(**meta["soil"]),
-                  physics_dt_s=meta["dt"], frame_rate_hz=meta["frame_rate_hz"])
+        raise SimulationError(
+            f"{path}: checkpoint of another scenario (fingerprint "
+            f"{meta['fingerprint']}, expected {expected_fingerprint})"
+        )
+    terrain = Terrain(
+        arrays["initial_heights"],
+        origin_xy=tuple(meta["origin"]),
+        resolution_m=meta["res"],
+        ground=arrays["initial_ground"],
+        hard_z=arrays.get("terrain_hard"),
+    )
+    world = World(
+        terrain,
+        seed=meta["seed"],
+        soil=SoilParams(**meta["soil"]),
+        physics_dt_s=meta["dt"],
+        frame_rate_hz=meta["frame_rate_hz"],
+    )
     states = {m["id"]: m for m in meta["machines"]}
     trucks = {t["id"]: t for t in meta["trucks"]}
     for ent in meta["scenario"]:
@@ -242,17 +316,25 @@ def load(path: Path, *, expected_fingerprint: str | None,
             arm = dict(ent["arm"])
             arm["pid"] = PidGains(**arm["pid"])
             b = st["base"]
-            world.add_excavator(ent["id"], model_from_dict(ent["model"]),
-                                Pose2D(b["x"], b["y"], b["yaw"]), lidar=LidarConfig(**ent["lidar"]),
-                                tracker_factory=factory, joints_rad=tuple(st["arm"]["q"]),
-                                arm=ArmParams(**arm), base=BaseParams(**ent["base"]),
-                                rtk=RtkConfig(**ent["rtk"]))
+            world.add_excavator(
+                ent["id"],
+                model_from_dict(ent["model"]),
+                Pose2D(b["x"], b["y"], b["yaw"]),
+                lidar=LidarConfig(**ent["lidar"]),
+                tracker_factory=factory,
+                joints_rad=tuple(st["arm"]["q"]),
+                arm=ArmParams(**arm),
+                base=BaseParams(**ent["base"]),
+                rtk=RtkConfig(**ent["rtk"]),
+            )
         else:
             p = trucks[ent["id"]]["pose"]
             world.add_truck(ent["id"], TruckSpec(**ent["spec"]), Pose2D(*p))
     if world.fingerprint() != meta["fingerprint"]:
-        raise SimulationError(f"{path}: rebuilt scenario does not match the checkpoint's "
-                              f"fingerprint (corrupt or edited file)")
+        raise SimulationError(
+            f"{path}: rebuilt scenario does not match the checkpoint's "
+            f"fingerprint (corrupt or edited file)"
+        )
     _apply(world, meta, arrays, path)
     return world
 
@@ -291,8 +373,19 @@ def _apply_machine(m: SimMachine, st: dict[str, Any], arrays: dict[str, np.ndarr
     for pid, (integral, prev) in zip(a.pids, s["pid"], strict=True):
         pid.set_state(integral, prev)
     s = st["base"]
-    for k in ("x", "y", "yaw", "v_left", "v_right", "cur_left", "cur_right", "gain", "z", "roll",
-              "pitch"):
+    for k in (
+        "x",
+        "y",
+        "yaw",
+        "v_left",
+        "v_right",
+        "cur_left",
+        "cur_right",
+        "gain",
+        "z",
+        "roll",
+        "pitch",
+    ):
         setattr(b, k, float(s[k]))
     b.rot = tuple(s["rot"])
     b._fit_key = None if s["fit_key"] is None else tuple(s["fit_key"])
@@ -306,17 +399,23 @@ def _apply_machine(m: SimMachine, st: dict[str, Any], arrays: dict[str, np.ndarr
     m.sensors._fix = None
     m.sensors._cloud = None
     if "cloud" in st:
-        m.sensors.set_cached_cloud(int(st["cloud"]["frame"]), arrays[pre + "cloud"],
-                                   float(st["cloud"]["stamp_s"]))
+        m.sensors.set_cached_cloud(
+            int(st["cloud"]["frame"]), arrays[pre + "cloud"], float(st["cloud"]["stamp_s"])
+        )
     m._traj = None
     if st["traj"] is not None:
         _apply_traj(m, st["traj"], arrays, pre)
     m._base_run = None
     if st["base_run"] is not None:
         r = st["base_run"]
-        path = BasePath(np.array(arrays[pre + "path_poses"]), np.array(arrays[pre + "path_rev"]),
-                        r["speed_limit_m_s"], r["goal_tolerance_m"], r["goal_tolerance_rad"],
-                        r["label"])
+        path = BasePath(
+            np.array(arrays[pre + "path_poses"]),
+            np.array(arrays[pre + "path_rev"]),
+            r["speed_limit_m_s"],
+            r["goal_tolerance_m"],
+            r["goal_tolerance_rad"],
+            r["label"],
+        )
         tracker = m.tracker_factory(m.model)
         tracker.reset(path)
         tracker.load_state_dict(r["tracker"])  # type: ignore[attr-defined]
@@ -330,10 +429,14 @@ def _apply_traj(m: SimMachine, s: dict[str, Any], arrays: dict[str, np.ndarray],
     from sim.arm import TrajectoryRun
 
     cut = arrays.get(pre + "traj_cut")
-    traj = JointTrajectory(np.array(arrays[pre + "traj_t"]), np.array(arrays[pre + "traj_p"]),
-                           np.array(arrays[pre + "traj_v"]),
-                           tuple((str(n), int(a), int(b)) for n, a, b in s["phases"]),
-                           None if cut is None else np.array(cut), s["label"])
+    traj = JointTrajectory(
+        np.array(arrays[pre + "traj_t"]),
+        np.array(arrays[pre + "traj_p"]),
+        np.array(arrays[pre + "traj_v"]),
+        tuple((str(n), int(a), int(b)) for n, a, b in s["phases"]),
+        None if cut is None else np.array(cut),
+        s["label"],
+    )
     handle = SimpleHandle()
     run = TrajectoryRun(traj, handle)
     run.steps, run.k = int(s["steps"]), int(s["k"])
@@ -352,4 +455,3 @@ def _apply_truck(tr: Any, st: dict[str, Any], arrays: dict[str, np.ndarray]) -> 
     tr.spotted, tr.on_site = bool(st["spotted"]), bool(st["on_site"])
     tr.hauled_m3 = float(st["hauled_m3"])
     tr.version = int(st["version"])
-

@@ -44,26 +44,30 @@ class LidarConfig:
     h_fov_deg: float = 98.4
     v_fov_deg: float = 38.4
     points_per_scan: int = 20000
-    columns: int = 128                 # azimuth columns; rows = points_per_scan / columns
-    tilt_deg: float = 15.0             # pitched down from the cab's horizontal
-    yaw_deg: float = 0.0               # turned left from the cab's forward direction
-    min_range_m: float = 1.0           # Mid-100: 1 m minimum detection range
-    max_range_m: float = 40.0          # sim cut-off (Mid-100: 90 m at 10 % reflectivity)
-    range_noise_m: float = 0.02        # Mid-100: 2 cm (1 sigma) random range error
-    dropout: float = 0.0               # probability that a return is lost
-    range_step_m: float = 0.1          # surface sampling step near the sensor
-    rows_per_step: float = 2.0         # far away, one surface sample per this many row spacings
-    eager: bool = False                # scan every frame while stepping (benchmarks)
+    columns: int = 128  # azimuth columns; rows = points_per_scan / columns
+    tilt_deg: float = 15.0  # pitched down from the cab's horizontal
+    yaw_deg: float = 0.0  # turned left from the cab's forward direction
+    min_range_m: float = 1.0  # Mid-100: 1 m minimum detection range
+    max_range_m: float = 40.0  # sim cut-off (Mid-100: 90 m at 10 % reflectivity)
+    range_noise_m: float = 0.02  # Mid-100: 2 cm (1 sigma) random range error
+    dropout: float = 0.0  # probability that a return is lost
+    range_step_m: float = 0.1  # surface sampling step near the sensor
+    rows_per_step: float = 2.0  # far away, one surface sample per this many row spacings
+    eager: bool = False  # scan every frame while stepping (benchmarks)
 
     def __post_init__(self) -> None:
-        checks = (("rate_hz", self.rate_hz > 0), ("h_fov_deg", 0 < self.h_fov_deg < 180),
-                  ("v_fov_deg", 0 < self.v_fov_deg < 180),
-                  ("points_per_scan", self.points_per_scan >= self.columns),
-                  ("columns", self.columns >= 1),
-                  ("max_range_m", self.max_range_m > self.min_range_m > 0),
-                  ("range_noise_m", self.range_noise_m >= 0), ("dropout", 0 <= self.dropout < 1),
-                  ("range_step_m", self.range_step_m > 0),
-                  ("rows_per_step", self.rows_per_step > 0))
+        checks = (
+            ("rate_hz", self.rate_hz > 0),
+            ("h_fov_deg", 0 < self.h_fov_deg < 180),
+            ("v_fov_deg", 0 < self.v_fov_deg < 180),
+            ("points_per_scan", self.points_per_scan >= self.columns),
+            ("columns", self.columns >= 1),
+            ("max_range_m", self.max_range_m > self.min_range_m > 0),
+            ("range_noise_m", self.range_noise_m >= 0),
+            ("dropout", 0 <= self.dropout < 1),
+            ("range_step_m", self.range_step_m > 0),
+            ("rows_per_step", self.rows_per_step > 0),
+        )
         for name, ok in checks:
             if not ok or not math.isfinite(float(getattr(self, name))):
                 raise SimulationError(f"LidarConfig.{name} = {getattr(self, name)!r} is invalid")
@@ -97,8 +101,9 @@ class TruckSurface:
     @staticmethod
     def of(truck: SimTruck) -> TruckSurface:
         p = truck.pose
-        return TruckSurface(truck.spec, p.x, p.y, p.heading_rad, truck.floor_z_m, truck.rail_z_m,
-                            truck.load.copy())
+        return TruckSurface(
+            truck.spec, p.x, p.y, p.heading_rad, truck.floor_z_m, truck.rail_z_m, truck.load.copy()
+        )
 
 
 class SurfaceSampler:
@@ -147,16 +152,31 @@ def _paste_truck(h: FloatArray, truck: TruckSurface, x: FloatArray, y: FloatArra
 
 def sensor_rotation(roll: float, pitch: float, yaw: float) -> FloatArray:
     """Rz(yaw) Ry(pitch) Rx(roll) (REP-103: positive pitch turns x towards -z)."""
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(roll),
+        math.sin(roll),
+        math.cos(pitch),
+        math.sin(pitch),
+        math.cos(yaw),
+        math.sin(yaw),
+    )
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
-def scan(surface: Callable[[FloatArray, FloatArray], FloatArray], origin: Sequence[float],
-         rotation: FloatArray, config: LidarConfig, rng: np.random.Generator,
-         r_samples: FloatArray | None = None) -> NDArray[np.float32]:
+def scan(
+    surface: Callable[[FloatArray, FloatArray], FloatArray],
+    origin: Sequence[float],
+    rotation: FloatArray,
+    config: LidarConfig,
+    rng: np.random.Generator,
+    r_samples: FloatArray | None = None,
+) -> NDArray[np.float32]:
     """One scan from a sensor at ``origin`` (map) with orientation ``rotation`` (sensor to map).
 
     Returns the returns as (N, 3) float32 map points.
@@ -185,8 +205,9 @@ def scan(surface: Callable[[FloatArray, FloatArray], FloatArray], origin: Sequen
     return out
 
 
-def _pattern(config: LidarConfig, rotation: FloatArray, rng: np.random.Generator
-             ) -> tuple[FloatArray, FloatArray, float]:
+def _pattern(
+    config: LidarConfig, rotation: FloatArray, rng: np.random.Generator
+) -> tuple[FloatArray, FloatArray, float]:
     """Map azimuth of each column and the map elevation of its first row, plus the row spacing.
 
     Each column is the vertical fan through its centre ray as the sensor is turned (so roll and
@@ -204,8 +225,9 @@ def _pattern(config: LidarConfig, rotation: FloatArray, rng: np.random.Generator
     return col_az, centre_el - v / 2 + jy * de, de
 
 
-def _first_hits(rel: FloatArray, r_k: FloatArray, e0: FloatArray, de: float, rows: int
-                ) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]:
+def _first_hits(
+    rel: FloatArray, r_k: FloatArray, e0: FloatArray, de: float, rows: int
+) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]:
     """Column, sample index and slope of every ray that meets the surface.
 
     Along a column the line of sight to sample k has slope ``rel_k / r_k``; its running maximum,
@@ -227,8 +249,9 @@ def _first_hits(rel: FloatArray, r_k: FloatArray, e0: FloatArray, de: float, row
     return col, k, slope
 
 
-def _crossing(rel: FloatArray, r_k: FloatArray, col: NDArray[np.intp], k: NDArray[np.intp],
-              slope: FloatArray) -> FloatArray:
+def _crossing(
+    rel: FloatArray, r_k: FloatArray, col: NDArray[np.intp], k: NDArray[np.intp], slope: FloatArray
+) -> FloatArray:
     """Horizontal range where each ray crosses the surface between samples k - 1 and k."""
     k0 = np.maximum(k - 1, 0)
     r0, r1 = r_k[k0], r_k[k]
@@ -294,13 +317,14 @@ class PendingScans:
         self._heights_of = heights_of
         self._clouds: weakref.WeakSet[LazyPointCloud] = weakref.WeakSet()
         self._journal: list[tuple[slice, slice, FloatArray]] = []
-        self._base = 0               # journal index of self._journal[0]
+        self._base = 0  # journal index of self._journal[0]
 
-    def lazy_cloud(self, stamp_s: float, produce: Callable[[], NDArray[np.float32]]
-                   ) -> LazyPointCloud:
+    def lazy_cloud(
+        self, stamp_s: float, produce: Callable[[], NDArray[np.float32]]
+    ) -> LazyPointCloud:
         """A cloud that runs ``produce`` on first access, against the terrain of this moment."""
         mark = self._base + len(self._journal)
-        me: list[weakref.ref[LazyPointCloud]] = []    # weak: no cycle keeps a dropped cloud
+        me: list[weakref.ref[LazyPointCloud]] = []  # weak: no cycle keeps a dropped cloud
 
         def run() -> NDArray[np.float32]:
             with self._terrain_as_of(mark):
@@ -348,7 +372,7 @@ class PendingScans:
 
     @contextlib.contextmanager
     def _terrain_as_of(self, mark: int) -> Iterator[None]:
-        patches = self._journal[max(0, mark - self._base):]
+        patches = self._journal[max(0, mark - self._base) :]
         if not patches:
             yield
             return

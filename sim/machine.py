@@ -47,7 +47,7 @@ class DumpEvent:
 
     time_s: float
     volume_m3: float
-    target: str          # "truck:<id>", "terrain" or "spill"
+    target: str  # "truck:<id>", "terrain" or "spill"
     x: float
     y: float
 
@@ -64,10 +64,21 @@ class BaseRun:
 class SimMachine:
     """A simulated excavator: arm, base, bucket, sensors. Create it with ``World.add_excavator``."""
 
-    def __init__(self, world: World, index: int, id: str, model: MachineModel, pose: Pose2D, *,
-                 lidar: LidarConfig, tracker_factory: TrackerFactory,
-                 arm: ArmParams, base: BaseParams, rtk: RtkConfig, joints_rad: tuple[float, ...]
-                 ) -> None:
+    def __init__(
+        self,
+        world: World,
+        index: int,
+        id: str,
+        model: MachineModel,
+        pose: Pose2D,
+        *,
+        lidar: LidarConfig,
+        tracker_factory: TrackerFactory,
+        arm: ArmParams,
+        base: BaseParams,
+        rtk: RtkConfig,
+        joints_rad: tuple[float, ...],
+    ) -> None:
         self._world = world
         self.index = index
         self._id = id
@@ -87,7 +98,7 @@ class SimMachine:
         self._traj: TrajectoryRun | None = None
         self._base_run: BaseRun | None = None
         self._frame_state: FrameState | None = None
-        self._good_frame: FrameState | None = None    # the last frame with localisation
+        self._good_frame: FrameState | None = None  # the last frame with localisation
         dt = world.physics_dt_s
         self._alpha_arm = 1.0 - math.exp(-dt / arm.lag_s)
         self._alpha_base = 1.0 - math.exp(-dt / base.lag_s)
@@ -114,13 +125,22 @@ class SimMachine:
         step = w.steps
         e = self.sensors.encoder_noise(step)
         q = self.arm.q
-        joints = JointState((q[0] + e[0], q[1] + e[1], q[2] + e[2], q[3] + e[3]),
-                            (self.arm.v[0], self.arm.v[1], self.arm.v[2], self.arm.v[3]),
-                            w.time_s)
+        joints = JointState(
+            (q[0] + e[0], q[1] + e[1], q[2] + e[2], q[3] + e[3]),
+            (self.arm.v[0], self.arm.v[1], self.arm.v[2], self.arm.v[3]),
+            w.time_s,
+        )
         cloud = self._cloud(frame) if self.lidar_alive else None
         load = self.sensors.load_estimate(frame.frame, self.bucket_m3)
-        return Observation(w.time_s, base, joints, cloud, load,
-                           localisation_ok=self.localisation_ok, lidar_ok=self.lidar_alive)
+        return Observation(
+            w.time_s,
+            base,
+            joints,
+            cloud,
+            load,
+            localisation_ok=self.localisation_ok,
+            lidar_ok=self.lidar_alive,
+        )
 
     def start_joint_trajectory(self, trajectory: JointTrajectory) -> Handle:
         """Follow ``trajectory`` from now on (preempting a running one, which becomes CANCELLED)."""
@@ -161,8 +181,10 @@ class SimMachine:
     def set_joint_gain(self, joint: str, gain: float) -> None:
         """Hydraulic fault: scale a joint's flow (0 = the joint cannot move)."""
         if joint not in JOINTS or not (math.isfinite(gain) and gain >= 0):
-            raise SimulationError(f"set_joint_gain: joint must be one of {JOINTS} and gain >= 0, "
-                                  f"got {joint!r}, {gain!r}")
+            raise SimulationError(
+                f"set_joint_gain: joint must be one of {JOINTS} and gain >= 0, "
+                f"got {joint!r}, {gain!r}"
+            )
         self.arm.gain[JOINTS.index(joint)] = float(gain)
 
     @property
@@ -196,12 +218,17 @@ class SimMachine:
     def _frame(self, frame: int) -> None:
         """10 Hz: capture the frame's true state, run the base tracker, scan if eager."""
         b = self.base
-        b.fit(self._world.terrain)          # soil dumped under the tracks tilts a parked base too
+        b.fit(self._world.terrain)  # soil dumped under the tracks tilts a parked base too
         w = self._world
-        self._frame_state = FrameState(frame, frame * w.steps_per_frame * w.physics_dt_s,
-                                       (b.x, b.y, b.z, b.roll, b.pitch, b.yaw), b.rot,
-                                       self.arm.q[0], self._model.lidar_mount_m,
-                                       self.lidar_config.tilt_deg)
+        self._frame_state = FrameState(
+            frame,
+            frame * w.steps_per_frame * w.physics_dt_s,
+            (b.x, b.y, b.z, b.roll, b.pitch, b.yaw),
+            b.rot,
+            self.arm.q[0],
+            self._model.lidar_mount_m,
+            self.lidar_config.tilt_deg,
+        )
         if self.localisation_ok:
             self._good_frame = self._frame_state
         if self._base_run is not None:
@@ -219,9 +246,9 @@ class SimMachine:
 
     def _cloud(self, frame: FrameState) -> PointCloud:
         w = self._world
-        return self.sensors.cloud(frame,
-                                  lambda: SurfaceSampler(w.terrain, list(w.trucks.values())),
-                                  w._pending.lazy_cloud)
+        return self.sensors.cloud(
+            frame, lambda: SurfaceSampler(w.terrain, list(w.trucks.values())), w._pending.lazy_cloud
+        )
 
     # -- internals: base ------------------------------------------------------------------------
 
@@ -230,11 +257,13 @@ class SimMachine:
         rev = np.asarray(path.reverse)
         label = f"base path '{path.label}'" if path.label else "base path"
         if poses.ndim != 2 or poses.shape[1] != 3 or len(poses) < 1:
-            raise SimulationError(f"{label}: poses must be (N, 3) x, y, heading with N >= 1, "
-                                  f"got shape {poses.shape}")
+            raise SimulationError(
+                f"{label}: poses must be (N, 3) x, y, heading with N >= 1, got shape {poses.shape}"
+            )
         if rev.shape != (len(poses),):
-            raise SimulationError(f"{label}: reverse needs one flag per pose ({len(poses)}), "
-                                  f"got shape {rev.shape}")
+            raise SimulationError(
+                f"{label}: reverse needs one flag per pose ({len(poses)}), got shape {rev.shape}"
+            )
         if not np.isfinite(poses).all():
             k = int(np.flatnonzero(~np.isfinite(poses).all(axis=1))[0])
             raise SimulationError(f"{label}: pose {k} has a NaN or infinite value")
@@ -249,7 +278,8 @@ class SimMachine:
                 raise SimulationError(
                     f"{label}: pose {k} ({x:.2f}, {y:.2f}) puts the machine off the site "
                     f"(the footprint needs {margin:.1f} m inside x {t.bounds[0]:.1f}.."
-                    f"{t.bounds[2]:.1f}, y {t.bounds[1]:.1f}..{t.bounds[3]:.1f})")
+                    f"{t.bounds[2]:.1f}, y {t.bounds[1]:.1f}..{t.bounds[3]:.1f})"
+                )
 
     def _drive_tick(self, run: BaseRun) -> None:
         if run.handle.status.done:
@@ -269,8 +299,9 @@ class SimMachine:
         elif cmd.done:
             self._end_base(run, None)
         elif not (math.isfinite(cmd.v_m_s) and math.isfinite(cmd.omega_rad_s)):
-            self._end_base(run, f"tracker gave a non-finite command ({cmd.v_m_s}, "
-                                f"{cmd.omega_rad_s})")
+            self._end_base(
+                run, f"tracker gave a non-finite command ({cmd.v_m_s}, {cmd.omega_rad_s})"
+            )
         else:
             b.command(cmd.v_m_s, cmd.omega_rad_s)
 
@@ -305,17 +336,28 @@ class SimMachine:
         sw, bo, st, bu = q
         a2 = bo + st
         p = a2 + bu
-        r = m.boom_foot_x_m + m.boom_m * math.cos(bo) + m.stick_m * math.cos(a2) \
+        r = (
+            m.boom_foot_x_m
+            + m.boom_m * math.cos(bo)
+            + m.stick_m * math.cos(a2)
             + m.bucket_m * math.cos(p)
-        z = m.boom_foot_z_m + m.boom_m * math.sin(bo) + m.stick_m * math.sin(a2) \
+        )
+        z = (
+            m.boom_foot_z_m
+            + m.boom_m * math.sin(bo)
+            + m.stick_m * math.sin(a2)
             + m.bucket_m * math.sin(p)
+        )
         return self._to_map(r * math.cos(sw), r * math.sin(sw), z)
 
     def _to_map(self, x: float, y: float, z: float) -> tuple[float, float, float]:
         b = self.base
         R = b.rot
-        return (b.x + R[0] * x + R[1] * y + R[2] * z, b.y + R[3] * x + R[4] * y + R[5] * z,
-                b.z + R[6] * x + R[7] * y + R[8] * z)
+        return (
+            b.x + R[0] * x + R[1] * y + R[2] * z,
+            b.y + R[3] * x + R[4] * y + R[5] * z,
+            b.z + R[6] * x + R[7] * y + R[8] * z,
+        )
 
     def _arm_step(self, run: TrajectoryRun, step: int) -> None:
         w = self._world
@@ -340,9 +382,12 @@ class SimMachine:
             p1 = p0
             run.stall_steps += 1
             if run.stall_steps * dt >= self.arm_params.stall_time_s:
-                self._end_arm(run, f"stall: bucket teeth on the hard layer at ({p0[0]:.2f}, "
-                                   f"{p0[1]:.2f}), z {p0[2]:.2f} m (rock at {hard:.2f} m); "
-                                   f"{self._worst_error(run, ref)}")
+                self._end_arm(
+                    run,
+                    f"stall: bucket teeth on the hard layer at ({p0[0]:.2f}, "
+                    f"{p0[1]:.2f}), z {p0[2]:.2f} m (rock at {hard:.2f} m); "
+                    f"{self._worst_error(run, ref)}",
+                )
                 return
         else:
             run.stall_steps = 0
@@ -375,7 +420,7 @@ class SimMachine:
         tol = self.arm_params.collision_tolerance_m
         what = None
         ground = w.terrain.cell_height_or_nan(p[0], p[1])
-        if p[2] < ground - tol:                    # False for NaN: off the grid
+        if p[2] < ground - tol:  # False for NaN: off the grid
             what = f"{ground - p[2]:.2f} m below the terrain"
         for truck in w.trucks.values():
             if what is None and truck.on_site and truck.footprint_contains(p[0], p[1]):
@@ -385,8 +430,11 @@ class SimMachine:
         if what is None:
             return False
         phase = run.traj.phase_at(run.k) or "-"
-        self._end_arm(run, f"collision: bucket teeth {what} at ({p[0]:.2f}, {p[1]:.2f}) outside "
-                           f"a dig phase (sample {run.k}, phase '{phase}')")
+        self._end_arm(
+            run,
+            f"collision: bucket teeth {what} at ({p[0]:.2f}, {p[1]:.2f}) outside "
+            f"a dig phase (sample {run.k}, phase '{phase}')",
+        )
         return True
 
     def _bucket_pitch_map(self) -> float:
@@ -399,7 +447,7 @@ class SimMachine:
         mx = R[0] * dx + R[1] * dy + R[2] * dz
         my = R[3] * dx + R[4] * dy + R[5] * dz
         mz = R[6] * dx + R[7] * dy + R[8] * dz
-        ux, uy = R[0] * c + R[1] * s, R[3] * c + R[4] * s     # swing direction in the map
+        ux, uy = R[0] * c + R[1] * s, R[3] * c + R[4] * s  # swing direction in the map
         n = math.hypot(ux, uy) or 1.0
         return math.atan2(mz, (mx * ux + my * uy) / n)
 
@@ -413,10 +461,18 @@ class SimMachine:
         sw = q[0]
         a2 = q[1] + q[2]
         p = a2 + q[3]
-        r = m.boom_foot_x_m + m.boom_m * math.cos(q[1]) + m.stick_m * math.cos(a2) \
+        r = (
+            m.boom_foot_x_m
+            + m.boom_m * math.cos(q[1])
+            + m.stick_m * math.cos(a2)
             + 0.5 * m.bucket_m * math.cos(p)
-        z = m.boom_foot_z_m + m.boom_m * math.sin(q[1]) + m.stick_m * math.sin(a2) \
+        )
+        z = (
+            m.boom_foot_z_m
+            + m.boom_m * math.sin(q[1])
+            + m.stick_m * math.sin(a2)
             + 0.5 * m.bucket_m * math.sin(p)
+        )
         x, y, _ = self._to_map(r * math.cos(sw), r * math.sin(sw), z)
         vol = self.bucket_m3
         self.bucket_m3 = 0.0
@@ -433,10 +489,13 @@ class SimMachine:
             if err <= p.settle_tolerance_rad:
                 self._end_arm(run, None)
             elif tau > run.duration_s + p.settle_timeout_s:
-                self._end_arm(run, f"tracking: did not settle within "
-                                   f"{math.degrees(p.settle_tolerance_rad):.1f} deg of the final "
-                                   f"pose in {p.settle_timeout_s:.1f} s; "
-                                   f"{self._worst_error(run, ref)}")
+                self._end_arm(
+                    run,
+                    f"tracking: did not settle within "
+                    f"{math.degrees(p.settle_tolerance_rad):.1f} deg of the final "
+                    f"pose in {p.settle_timeout_s:.1f} s; "
+                    f"{self._worst_error(run, ref)}",
+                )
             return
         if err > p.tracking_bound_rad:
             run.err_steps += 1
@@ -451,11 +510,15 @@ class SimMachine:
         bound = math.degrees(self.arm_params.tracking_bound_rad)
         if self.arm.at_limit[j]:
             lim = self.arm.hi[j] if q[j] >= self.arm.hi[j] else self.arm.lo[j]
-            return (f"joint limit: {JOINTS[j]} held at its limit {math.degrees(lim):.1f} deg while "
-                    f"the reference is {math.degrees(ref[j]):.1f} deg (t={tau:.2f} s)")
-        return (f"tracking error: {JOINTS[j]} {math.degrees(abs(ref[j] - q[j])):.1f} deg from the "
-                f"reference for {self.arm_params.tracking_time_s:.1f} s at t={tau:.2f} s "
-                f"(bound {bound:.1f} deg)")
+            return (
+                f"joint limit: {JOINTS[j]} held at its limit {math.degrees(lim):.1f} deg while "
+                f"the reference is {math.degrees(ref[j]):.1f} deg (t={tau:.2f} s)"
+            )
+        return (
+            f"tracking error: {JOINTS[j]} {math.degrees(abs(ref[j] - q[j])):.1f} deg from the "
+            f"reference for {self.arm_params.tracking_time_s:.1f} s at t={tau:.2f} s "
+            f"(bound {bound:.1f} deg)"
+        )
 
     def _worst_error(self, run: TrajectoryRun, ref: list[float]) -> str:
         q = self.arm.q

@@ -19,8 +19,10 @@ def stream_key(machine_index: int, stream: int) -> int:
 
 def generator(seed: int, key: int, index: int) -> np.random.Generator:
     """A fresh generator for item ``index`` (one LiDAR frame, one RTK fix) of stream ``key``."""
-    bits = np.random.Philox(key=np.array([seed, key], dtype=np.uint64),
-                            counter=np.array([0, index, 0, 0], dtype=np.uint64))
+    bits = np.random.Philox(
+        key=np.array([seed, key], dtype=np.uint64),
+        counter=np.array([0, index, 0, 0], dtype=np.uint64),
+    )
     return np.random.Generator(bits)
 
 

@@ -24,10 +24,17 @@ def _pyplot() -> Any:
     return plt
 
 
-def render_terrain(terrain: Terrain, path: str | Path, *, title: str | None = None,
-                   polygons: Sequence[ArrayLike] = (), vmin: float | None = None,
-                   vmax: float | None = None, world: World | None = None,
-                   heights: np.ndarray | None = None) -> Path:
+def render_terrain(
+    terrain: Terrain,
+    path: str | Path,
+    *,
+    title: str | None = None,
+    polygons: Sequence[ArrayLike] = (),
+    vmin: float | None = None,
+    vmax: float | None = None,
+    world: World | None = None,
+    heights: np.ndarray | None = None,
+) -> Path:
     """Draw ``terrain`` (or ``heights`` on its grid) to ``path``; overlay polygons and a world's
     trucks (with their bed loads) and excavator footprints. Returns the path."""
     plt = _pyplot()
@@ -41,16 +48,23 @@ def render_terrain(terrain: Terrain, path: str | Path, *, title: str | None = No
         hi = lo + 1e-6
     w, ln = x1 - x0, y1 - y0
     scale = 7.5 / max(w, ln)
-    fig, ax = plt.subplots(figsize=(max(4.0, w * scale) + 2.2, max(3.0, ln * scale) + 1.0),
-                           dpi=120)
+    fig, ax = plt.subplots(figsize=(max(4.0, w * scale) + 2.2, max(3.0, ln * scale) + 1.0), dpi=120)
     from matplotlib.colors import LinearSegmentedColormap
 
     # gist_earth without its black and blue ends: low ground green, piles brown to white
     base = plt.get_cmap("gist_earth")
     cmap = LinearSegmentedColormap.from_list("site", base(np.linspace(0.3, 0.97, 256)))
     ls = LightSource(azdeg=315, altdeg=40)
-    rgb = ls.shade(h, cmap=cmap, vert_exag=2.0, dx=terrain.resolution_m,
-                   dy=terrain.resolution_m, blend_mode="overlay", vmin=lo, vmax=hi)
+    rgb = ls.shade(
+        h,
+        cmap=cmap,
+        vert_exag=2.0,
+        dx=terrain.resolution_m,
+        dy=terrain.resolution_m,
+        blend_mode="overlay",
+        vmin=lo,
+        vmax=hi,
+    )
     ax.imshow(rgb, origin="lower", extent=(x0, x1, y0, y1), interpolation="nearest")
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(lo, hi))
     fig.colorbar(sm, ax=ax, fraction=0.04, pad=0.02, label="height (m)")
@@ -84,9 +98,16 @@ def _scale_bar(ax: Any, x0: float, y0: float, w: float, ln: float) -> None:
     bx, by = x0 + 0.05 * w, y0 + 0.05 * ln
     ax.plot([bx, bx + length], [by, by], color="black", lw=4, solid_capstyle="butt")
     ax.plot([bx, bx + length], [by, by], color="white", lw=2, solid_capstyle="butt")
-    ax.text(bx + length / 2, by + 0.02 * ln, f"{length:g} m", ha="center", va="bottom",
-            fontsize=8, color="black",
-            bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
+    ax.text(
+        bx + length / 2,
+        by + 0.02 * ln,
+        f"{length:g} m",
+        ha="center",
+        va="bottom",
+        fontsize=8,
+        color="black",
+        bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1},
+    )
 
 
 def _draw_world(ax: Any, world: World, plt: Any) -> None:
@@ -99,22 +120,44 @@ def _draw_world(ax: Any, world: World, plt: Any) -> None:
     for truck in world.trucks.values():
         if not truck.on_site:
             continue
-        body = rectangle((truck.pose.x, truck.pose.y), truck.pose.heading_rad,
-                         truck.spec.length_m, truck.spec.width_m)
+        body = rectangle(
+            (truck.pose.x, truck.pose.y),
+            truck.pose.heading_rad,
+            truck.spec.length_m,
+            truck.spec.width_m,
+        )
         ax.add_patch(Polygon(body, closed=True, fc="0.6", ec="black", lw=1.0, zorder=3))
         bx0, by0, bx1, by1 = truck.bed_extent_local()
         pose = truck.bed_pose()
         # the load's thickness on the bed floor, drawn in the bed frame turned into the map
         top = max(truck.spec.bed_depth_m, float(truck.load.max()))
-        im = ax.imshow(truck.load, origin="lower", extent=(bx0, bx1, by0, by1), cmap=load_cmap,
-                       vmin=0.0, vmax=top, interpolation="nearest", zorder=3)
-        im.set_transform(Affine2D().rotate(pose.heading_rad).translate(pose.x, pose.y)
-                         + ax.transData)
-        label = (f"{truck.id}: {truck.payload_t():.1f} t of {truck.spec.rated_payload_t:g} t"
-                 + (" (spotted)" if truck.spotted else ""))
-        ax.annotate(label, (truck.pose.x, truck.pose.y), xytext=(0, -2.2 * truck.spec.width_m),
-                    textcoords="offset fontsize", ha="center", va="top", fontsize=7, zorder=4,
-                    bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
+        im = ax.imshow(
+            truck.load,
+            origin="lower",
+            extent=(bx0, bx1, by0, by1),
+            cmap=load_cmap,
+            vmin=0.0,
+            vmax=top,
+            interpolation="nearest",
+            zorder=3,
+        )
+        im.set_transform(
+            Affine2D().rotate(pose.heading_rad).translate(pose.x, pose.y) + ax.transData
+        )
+        label = f"{truck.id}: {truck.payload_t():.1f} t of {truck.spec.rated_payload_t:g} t" + (
+            " (spotted)" if truck.spotted else ""
+        )
+        ax.annotate(
+            label,
+            (truck.pose.x, truck.pose.y),
+            xytext=(0, -2.2 * truck.spec.width_m),
+            textcoords="offset fontsize",
+            ha="center",
+            va="top",
+            fontsize=7,
+            zorder=4,
+            bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1},
+        )
     for m in world.machines.values():
         pose = m.true_pose2d()
         length, width = m.model.footprint_m
@@ -123,6 +166,13 @@ def _draw_world(ax: Any, world: World, plt: Any) -> None:
         tx, ty, _ = m.teeth_map()
         ax.plot([pose.x, tx], [pose.y, ty], color="orange", lw=2.5, zorder=5)
         ax.plot([tx], [ty], "o", color="orange", ms=4, zorder=5)
-        ax.annotate(f"{m.id}: {m.bucket_m3:.2f} m3 in bucket", (pose.x, pose.y),
-                    xytext=(0, 1.5), textcoords="offset fontsize", ha="center", fontsize=7,
-                    zorder=6, bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
+        ax.annotate(
+            f"{m.id}: {m.bucket_m3:.2f} m3 in bucket",
+            (pose.x, pose.y),
+            xytext=(0, 1.5),
+            textcoords="offset fontsize",
+            ha="center",
+            fontsize=7,
+            zorder=6,
+            bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1},
+        )

@@ -34,13 +34,13 @@ class DigPlan:
     """Where to dig (base frame of the machine) and where to dump (map)."""
 
     swing_rad: float
-    attack_r_m: float            # teeth radius of the point of attack
-    surface_z_m: float           # terrain height there (base frame z)
+    attack_r_m: float  # teeth radius of the point of attack
+    surface_z_m: float  # terrain height there (base frame z)
     depth_m: float = 0.4
     penetrate_m: float = 0.6
     drag_m: float = 1.8
     dump_xy_map: tuple[float, float] = (0.0, 0.0)
-    dump_z_map: float = 4.0      # bucket pin height when dumping (clear of rails)
+    dump_z_map: float = 4.0  # bucket pin height when dumping (clear of rails)
     leak_open_deg: float = 40.0  # the world's SoilParams.leak_open_deg
 
 
@@ -55,13 +55,15 @@ def _duration(model: MachineModel, dq: FloatArray, frac: float) -> float:
     for j, name in enumerate(JOINTS):
         lim = model.joint(name)
         d = abs(float(dq[j]))
-        t = max(t, 1.875 * d / (frac * lim.rate_rad_s),
-                math.sqrt(5.78 * d / (frac * lim.accel_rad_s2)))
+        t = max(
+            t, 1.875 * d / (frac * lim.rate_rad_s), math.sqrt(5.78 * d / (frac * lim.accel_rad_s2))
+        )
     return t
 
 
-def joint_move(model: MachineModel, q0: FloatArray, q1: FloatArray, frac: float, dt: float
-               ) -> tuple[FloatArray, FloatArray]:
+def joint_move(
+    model: MachineModel, q0: FloatArray, q1: FloatArray, frac: float, dt: float
+) -> tuple[FloatArray, FloatArray]:
     """Min-jerk joint interpolation: positions and velocities, (n, 4), n >= 2."""
     dq = q1 - q0
     T = _duration(model, dq, frac)
@@ -71,13 +73,19 @@ def joint_move(model: MachineModel, q0: FloatArray, q1: FloatArray, frac: float,
     return q0 + s[:, None] * dq, (ds / T)[:, None] * dq
 
 
-def line_move(model: MachineModel, swing: float, a: tuple[float, float, float],
-              b: tuple[float, float, float], frac: float, dt: float, q_start: FloatArray
-              ) -> tuple[FloatArray, FloatArray]:
+def line_move(
+    model: MachineModel,
+    swing: float,
+    a: tuple[float, float, float],
+    b: tuple[float, float, float],
+    frac: float,
+    dt: float,
+    q_start: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
     """Teeth along the straight line a -> b (r, z, pitch) in the swing plane, IK per sample."""
     qa = np.array([swing, *_planar(model, *a)])
     qb = np.array([swing, *_planar(model, *b)])
-    T = _duration(model, qb - qa, frac) * 1.3     # straight lines need some slack
+    T = _duration(model, qb - qa, frac) * 1.3  # straight lines need some slack
     n = max(2, math.ceil(T / dt) + 1)
     s, _ = _min_jerk(n)
     r = a[0] + s * (b[0] - a[0])
@@ -86,8 +94,10 @@ def line_move(model: MachineModel, swing: float, a: tuple[float, float, float],
     boom, stick, bucket, ok = planar_inverse(model, r, z, p)
     if not ok.all():
         k = int(np.flatnonzero(~ok)[0])
-        raise KinematicsError(f"scripted line move leaves the workspace at r={r[k]:.2f} m, "
-                              f"z={z[k]:.2f} m, pitch {math.degrees(p[k]):.0f} deg")
+        raise KinematicsError(
+            f"scripted line move leaves the workspace at r={r[k]:.2f} m, "
+            f"z={z[k]:.2f} m, pitch {math.degrees(p[k]):.0f} deg"
+        )
     pos = np.column_stack([np.full(n, swing), boom, stick, bucket])
     pos[0] = q_start if np.allclose(pos[0], q_start, atol=1e-6) else pos[0]
     vel = np.gradient(pos, dt, axis=0)
@@ -100,9 +110,16 @@ def _planar(model: MachineModel, r: float, z: float, pitch: float) -> tuple[floa
     return float(q[1]), float(q[2]), float(q[3])
 
 
-def dig_dump_trajectory(model: MachineModel, q_start: tuple[float, ...] | FloatArray,
-                        base: Pose2D, base_z_m: float, plan: DigPlan, *,
-                        speed_fraction: float = 0.8, dt: float = 0.01) -> JointTrajectory:
+def dig_dump_trajectory(
+    model: MachineModel,
+    q_start: tuple[float, ...] | FloatArray,
+    base: Pose2D,
+    base_z_m: float,
+    plan: DigPlan,
+    *,
+    speed_fraction: float = 0.8,
+    dt: float = 0.01,
+) -> JointTrajectory:
     """One dig-dump cycle as a 100 Hz ``JointTrajectory`` (``KinematicsError`` if out of reach).
 
     ``base`` / ``base_z_m`` are the machine's pose and height in the map (tilt is ignored: this is
@@ -123,8 +140,9 @@ def dig_dump_trajectory(model: MachineModel, q_start: tuple[float, ...] | FloatA
         segments.append((name, move[0], move[1], cut))
         return move[0][-1]
 
-    q = add("raise", joint_move(model, q0, np.array([sw, *_planar(model, *above)]), frac, dt),
-            False)
+    q = add(
+        "raise", joint_move(model, q0, np.array([sw, *_planar(model, *above)]), frac, dt), False
+    )
     q = add("approach", line_move(model, sw, above, a, frac, dt, q), False)
     q = add("penetrate", line_move(model, sw, a, b, frac, dt, q), True)
     q = add("drag", line_move(model, sw, b, c, frac, dt, q), True)
@@ -132,8 +150,12 @@ def dig_dump_trajectory(model: MachineModel, q_start: tuple[float, ...] | FloatA
     q_curl[3] = CURLED - q[1] - q[2]
     q = add("curl", joint_move(model, q, q_curl, frac, dt), True)
     pin_r, pin_z = _pin(model, q_curl)
-    q_lift = np.array([sw, *_planar(model, pin_r - model.bucket_m,
-                                     max(pin_z, plan.dump_z_map - base_z_m), CURLED)])
+    q_lift = np.array(
+        [
+            sw,
+            *_planar(model, pin_r - model.bucket_m, max(pin_z, plan.dump_z_map - base_z_m), CURLED),
+        ]
+    )
     q = add("lift", joint_move(model, q, q_lift, frac, dt), False)
     q_dump = _dump_pose(model, base, base_z_m, plan)
     q = add("swing", joint_move(model, q, q_dump, frac, dt), False)
@@ -171,15 +193,16 @@ def _dump_pose(model: MachineModel, base: Pose2D, base_z: float, plan: DigPlan) 
     return q
 
 
-def _concatenate(segments: list[tuple[str, FloatArray, FloatArray, bool]], dt: float,
-                 label: str) -> JointTrajectory:
+def _concatenate(
+    segments: list[tuple[str, FloatArray, FloatArray, bool]], dt: float, label: str
+) -> JointTrajectory:
     pos: list[FloatArray] = []
     vel: list[FloatArray] = []
     cut: list[NDArray[np.bool_]] = []
     phases: list[tuple[str, int, int]] = []
     n = 0
     for k, (name, p, v, c) in enumerate(segments):
-        if k > 0:       # the first sample repeats the previous segment's last
+        if k > 0:  # the first sample repeats the previous segment's last
             p, v = p[1:], v[1:]
         pos.append(p)
         vel.append(v)
@@ -188,26 +211,49 @@ def _concatenate(segments: list[tuple[str, FloatArray, FloatArray, bool]], dt: f
         n += len(p)
     P = np.concatenate(pos).astype(np.float64)
     times = (np.arange(len(P)) * dt).astype(np.float64)
-    return JointTrajectory(times, P, np.concatenate(vel).astype(np.float64),
-                           tuple(phases), np.concatenate(cut), label)
+    return JointTrajectory(
+        times, P, np.concatenate(vel).astype(np.float64), tuple(phases), np.concatenate(cut), label
+    )
 
 
-def plan_toward(terrain: Terrain, model: MachineModel, base: Pose2D, base_z_m: float,
-                swing_rad: float, dump_xy_map: tuple[float, float], dump_z_map: float, *,
-                depth_m: float = 0.4) -> DigPlan:
+def plan_toward(
+    terrain: Terrain,
+    model: MachineModel,
+    base: Pose2D,
+    base_z_m: float,
+    swing_rad: float,
+    dump_xy_map: tuple[float, float],
+    dump_z_map: float,
+    *,
+    depth_m: float = 0.4,
+) -> DigPlan:
     """A ``DigPlan`` attacking at the far edge of the band along ``swing_rad``, on the surface."""
     r = model.r_max_m - 0.3
     x, y = base.point_to_map(r * math.cos(swing_rad), r * math.sin(swing_rad))
     zs = terrain.height_at_xy(x, y) - base_z_m
     drag = min(1.8, r - model.r_min_m - 0.6)
-    return DigPlan(swing_rad, r, zs, depth_m=depth_m, drag_m=drag, dump_xy_map=dump_xy_map,
-                   dump_z_map=dump_z_map)
+    return DigPlan(
+        swing_rad,
+        r,
+        zs,
+        depth_m=depth_m,
+        drag_m=drag,
+        dump_xy_map=dump_xy_map,
+        dump_z_map=dump_z_map,
+    )
 
 
 # -- the demo scenario: one excavator, a pile in front, a truck beside ---------------------------
 
-def demo_world(seed: int = 0, machine: str = "cat-320", *, lidar: object | None = None,
-               resolution_m: float = 0.1, site_m: float = 30.0) -> tuple[Any, Any, Any]:
+
+def demo_world(
+    seed: int = 0,
+    machine: str = "cat-320",
+    *,
+    lidar: object | None = None,
+    resolution_m: float = 0.1,
+    site_m: float = 30.0,
+) -> tuple[Any, Any, Any]:
     """A ``site_m`` square site: excavator at the origin facing +x, a 6 x 6 x 1 m pile ahead,
     a 20 t tipper to its right. Returns (world, machine, truck)."""
     from sim.truck import TruckSpec
@@ -229,25 +275,41 @@ def demo_world(seed: int = 0, machine: str = "cat-320", *, lidar: object | None 
     return world, m, truck
 
 
-def cycle_trajectory(world: Any, machine: Any, truck: Any, *, swing_rad: float = 0.0,
-                     depth_m: float = 0.4) -> JointTrajectory:
+def cycle_trajectory(
+    world: Any, machine: Any, truck: Any, *, swing_rad: float = 0.0, depth_m: float = 0.4
+) -> JointTrajectory:
     """The scripted cycle for ``machine`` digging along ``swing_rad`` and dumping into ``truck``."""
     model = machine.model
     pose = machine.true_pose2d()
     bed = truck.bed()
-    plan = plan_toward(world.terrain, model, pose, machine.base.z, swing_rad,
-                       (bed.pose.x, bed.pose.y), bed.rail_z_m + model.bucket_m + 0.4,
-                       depth_m=depth_m)
+    plan = plan_toward(
+        world.terrain,
+        model,
+        pose,
+        machine.base.z,
+        swing_rad,
+        (bed.pose.x, bed.pose.y),
+        bed.rail_z_m + model.bucket_m + 0.4,
+        depth_m=depth_m,
+    )
     plan = DigPlan(**{**plan.__dict__, "leak_open_deg": world.soil.leak_open_deg})
     return dig_dump_trajectory(model, machine.joints_true(), pose, machine.base.z, plan)
 
 
-def run_cycle(world: Any, machine: Any, truck: Any, *, swing_rad: float = 0.0,
-              depth_m: float = 0.4, observe_every_s: float | None = 0.1,
-              timeout_s: float = 120.0) -> Any:
+def run_cycle(
+    world: Any,
+    machine: Any,
+    truck: Any,
+    *,
+    swing_rad: float = 0.0,
+    depth_m: float = 0.4,
+    observe_every_s: float | None = 0.1,
+    timeout_s: float = 120.0,
+) -> Any:
     """Run one scripted cycle to its end, observing like a 10 Hz executive; returns the handle."""
     handle = machine.start_joint_trajectory(
-        cycle_trajectory(world, machine, truck, swing_rad=swing_rad, depth_m=depth_m))
+        cycle_trajectory(world, machine, truck, swing_rad=swing_rad, depth_m=depth_m)
+    )
     tick = 0.1 if observe_every_s is None else observe_every_s
     end = world.time_s + timeout_s
     while handle.status.value == "RUNNING" and world.time_s < end:

@@ -24,10 +24,10 @@ from skills.machine import BasePose, PointCloud
 
 @dataclass(frozen=True)
 class RtkConfig:
-    horizontal_noise_m: float = 0.01       # "centimetre positioning accuracy"
+    horizontal_noise_m: float = 0.01  # "centimetre positioning accuracy"
     vertical_noise_m: float = 0.02
-    heading_noise_rad: float = math.radians(0.1)   # dual-antenna heading
-    tilt_noise_rad: float = math.radians(0.05)     # IMU roll / pitch
+    heading_noise_rad: float = math.radians(0.1)  # dual-antenna heading
+    tilt_noise_rad: float = math.radians(0.05)  # IMU roll / pitch
 
 
 @dataclass(frozen=True)
@@ -39,33 +39,40 @@ class FrameState:
 
     frame: int
     stamp_s: float
-    base: tuple[float, float, float, float, float, float]    # x, y, z, roll, pitch, yaw
-    base_rot: tuple[float, ...]                               # row-major 3 x 3, base to map
+    base: tuple[float, float, float, float, float, float]  # x, y, z, roll, pitch, yaw
+    base_rot: tuple[float, ...]  # row-major 3 x 3, base to map
     swing_rad: float
     mount_m: tuple[float, float, float]
     tilt_deg: float
 
     @functools.cached_property
     def sensor_pose(self) -> tuple[tuple[float, float, float], NDArray[np.float64]]:
-        return lidar_pose(self.base[:3], self.base_rot, self.swing_rad, self.mount_m,
-                          self.tilt_deg)
+        return lidar_pose(self.base[:3], self.base_rot, self.swing_rad, self.mount_m, self.tilt_deg)
 
 
 class SensorSuite:
     """Readings of one machine, cached per frame (10 Hz) and per step (100 Hz)."""
 
-    def __init__(self, seed: int, machine_index: int, lidar: LidarConfig, rtk: RtkConfig,
-                 encoder_noise_rad: float) -> None:
+    def __init__(
+        self,
+        seed: int,
+        machine_index: int,
+        lidar: LidarConfig,
+        rtk: RtkConfig,
+        encoder_noise_rad: float,
+    ) -> None:
         self.seed = seed
         self.index = machine_index
         self.lidar = lidar
         self.rtk = rtk
         self.encoder_noise_rad = encoder_noise_rad
         self.encoders = noise.NoiseStream(seed, noise.stream_key(machine_index, noise.ENCODERS), 4)
-        self.rtk_noise = noise.NoiseStream(seed, noise.stream_key(machine_index, noise.RTK), 6,
-                                           block_size=256)
-        self.load_noise = noise.NoiseStream(seed, noise.stream_key(machine_index, noise.LOAD), 1,
-                                            block_size=256)
+        self.rtk_noise = noise.NoiseStream(
+            seed, noise.stream_key(machine_index, noise.RTK), 6, block_size=256
+        )
+        self.load_noise = noise.NoiseStream(
+            seed, noise.stream_key(machine_index, noise.LOAD), 1, block_size=256
+        )
         self.r_samples = lidar.range_samples()
         self._fix: tuple[int, BasePose] | None = None
         self._cloud: tuple[int, Any] | None = None
@@ -82,10 +89,15 @@ class SensorSuite:
         e = self.rtk_noise.sample(frame.frame)
         x, y, z, roll, pitch, yaw = frame.base
         c = self.rtk
-        fix = BasePose(x + c.horizontal_noise_m * e[0], y + c.horizontal_noise_m * e[1],
-                       z + c.vertical_noise_m * e[2], roll + c.tilt_noise_rad * e[3],
-                       pitch + c.tilt_noise_rad * e[4],
-                       _wrap(yaw + c.heading_noise_rad * e[5]), frame.stamp_s)
+        fix = BasePose(
+            x + c.horizontal_noise_m * e[0],
+            y + c.horizontal_noise_m * e[1],
+            z + c.vertical_noise_m * e[2],
+            roll + c.tilt_noise_rad * e[3],
+            pitch + c.tilt_noise_rad * e[4],
+            _wrap(yaw + c.heading_noise_rad * e[5]),
+            frame.stamp_s,
+        )
         self._fix = (frame.frame, fix)
         return fix
 
@@ -95,9 +107,12 @@ class SensorSuite:
             return 0.0
         return max(0.0, load_m3 * (1.0 + 0.03 * self.load_noise.sample(frame)[0]))
 
-    def cloud(self, frame: FrameState, surface_factory: Callable[[], object],
-              make_lazy: Callable[[float, Callable[[], NDArray[np.float32]]], PointCloud]
-              ) -> PointCloud:
+    def cloud(
+        self,
+        frame: FrameState,
+        surface_factory: Callable[[], object],
+        make_lazy: Callable[[float, Callable[[], NDArray[np.float32]]], PointCloud],
+    ) -> PointCloud:
         """The frame's scan: computed on first access of its points (or now if ``eager``)."""
         cached = self.cached_cloud()
         if cached is not None and cached[0] == frame.frame:
@@ -133,17 +148,23 @@ class SensorSuite:
         self._cloud = (frame, LazyPointCloud(stamp_s, lambda: pts))
 
 
-def lidar_pose(base_xyz: tuple[float, ...], base_rot: tuple[float, ...], swing: float,
-               mount: tuple[float, float, float], tilt_deg: float
-               ) -> tuple[tuple[float, float, float], NDArray[np.float64]]:
+def lidar_pose(
+    base_xyz: tuple[float, ...],
+    base_rot: tuple[float, ...],
+    swing: float,
+    mount: tuple[float, float, float],
+    tilt_deg: float,
+) -> tuple[tuple[float, float, float], NDArray[np.float64]]:
     """Origin and rotation (sensor to map) of the cab-mounted LiDAR: it turns with the swing."""
     c, s = math.cos(swing), math.sin(swing)
     mx, my, mz = mount
     px, py, pz = c * mx - s * my, s * mx + c * my, mz
     r = base_rot
-    origin = (base_xyz[0] + r[0] * px + r[1] * py + r[2] * pz,
-              base_xyz[1] + r[3] * px + r[4] * py + r[5] * pz,
-              base_xyz[2] + r[6] * px + r[7] * py + r[8] * pz)
+    origin = (
+        base_xyz[0] + r[0] * px + r[1] * py + r[2] * pz,
+        base_xyz[1] + r[3] * px + r[4] * py + r[5] * pz,
+        base_xyz[2] + r[6] * px + r[7] * py + r[8] * pz,
+    )
     base_r = np.array(r).reshape(3, 3)
     local = sensor_rotation(0.0, math.radians(tilt_deg), swing)
     return origin, base_r @ local

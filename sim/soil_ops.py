@@ -15,10 +15,17 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 
-def strip_cut(window: FloatArray, floor_hard: FloatArray | None, cx: FloatArray, cy: FloatArray,
-              p0: tuple[float, float, float], p1: tuple[float, float, float],
-              lateral: tuple[float, float], half_width_m: float, capacity_cells: float
-              ) -> float:
+def strip_cut(
+    window: FloatArray,
+    floor_hard: FloatArray | None,
+    cx: FloatArray,
+    cy: FloatArray,
+    p0: tuple[float, float, float],
+    p1: tuple[float, float, float],
+    lateral: tuple[float, float],
+    half_width_m: float,
+    capacity_cells: float,
+) -> float:
     """Lower the cells of ``window`` the teeth sweep from ``p0`` to ``p1``; return heights removed.
 
     ``cx`` (nx,) and ``cy`` (ny,) are the window's cell-centre coordinates. A cell is swept when
@@ -54,8 +61,9 @@ def strip_cut(window: FloatArray, floor_hard: FloatArray | None, cx: FloatArray,
     return float((old - new).sum())
 
 
-def _partial(old: FloatArray, new: FloatArray, take: FloatArray, t: FloatArray,
-             capacity_cells: float) -> FloatArray:
+def _partial(
+    old: FloatArray, new: FloatArray, take: FloatArray, t: FloatArray, capacity_cells: float
+) -> FloatArray:
     """Fill the bucket in the order the teeth meet cells; the one that fills it is cut partly."""
     order = np.argsort(t, kind="stable")
     cum = np.cumsum(take[order])
@@ -70,8 +78,15 @@ def _partial(old: FloatArray, new: FloatArray, take: FloatArray, t: FloatArray,
     return out
 
 
-def cone_fill(window: FloatArray, cx: FloatArray, cy: FloatArray, x: float, y: float,
-              volume_cells: float, tan_repose: float) -> tuple[FloatArray, bool]:
+def cone_fill(
+    window: FloatArray,
+    cx: FloatArray,
+    cy: FloatArray,
+    x: float,
+    y: float,
+    volume_cells: float,
+    tan_repose: float,
+) -> tuple[FloatArray, bool]:
     """Heights added by pouring ``volume_cells`` (volume / cell area) at (x, y) into a repose cone.
 
     The new surface is ``max(h, A - tan_repose * distance)`` with the apex height ``A`` solved
@@ -92,13 +107,21 @@ def cone_fill(window: FloatArray, cx: FloatArray, cy: FloatArray, x: float, y: f
     residual = volume_cells - float(added.sum())
     top = np.unravel_index(int(np.argmax(added)), added.shape)
     added[top] += residual
-    touches = bool(added[0, :].any() or added[-1, :].any() or added[:, 0].any()
-                   or added[:, -1].any())
+    touches = bool(
+        added[0, :].any() or added[-1, :].any() or added[:, 0].any() or added[:, -1].any()
+    )
     return added, touches
 
 
-def relax_window(h: FloatArray, lowest: FloatArray | None, max_step_m: float, *,
-                 max_iter: int = 200, tol_m: float = 1e-4, rate: float = 0.2) -> int:
+def relax_window(
+    h: FloatArray,
+    lowest: FloatArray | None,
+    max_step_m: float,
+    *,
+    max_iter: int = 200,
+    tol_m: float = 1e-4,
+    rate: float = 0.2,
+) -> int:
     """Let material slide downhill until no neighbour step exceeds ``max_step_m``; volume is kept.
 
     ``h`` is changed in place. ``lowest`` is how low each cell may go by losing material (the
@@ -109,8 +132,8 @@ def relax_window(h: FloatArray, lowest: FloatArray | None, max_step_m: float, *,
     the iterations used.
     """
     for it in range(max_iter):
-        fx = _excess(h[:, 1:] - h[:, :-1], max_step_m)    # + : right cell higher
-        fy = _excess(h[1:, :] - h[:-1, :], max_step_m)    # + : upper cell higher
+        fx = _excess(h[:, 1:] - h[:, :-1], max_step_m)  # + : right cell higher
+        fy = _excess(h[1:, :] - h[:-1, :], max_step_m)  # + : upper cell higher
         fx *= rate
         fy *= rate
         if lowest is not None:
@@ -130,11 +153,12 @@ def _excess(diff: FloatArray, step: float) -> FloatArray:
     return np.sign(diff) * np.maximum(np.abs(diff) - step, 0.0)
 
 
-def _limit_outflow(h: FloatArray, lowest: FloatArray, fx: FloatArray, fy: FloatArray
-                   ) -> tuple[FloatArray, FloatArray]:
+def _limit_outflow(
+    h: FloatArray, lowest: FloatArray, fx: FloatArray, fy: FloatArray
+) -> tuple[FloatArray, FloatArray]:
     """Scale every cell's outgoing fluxes so it never drops below ``lowest``."""
     out = np.zeros_like(h)
-    out[:, 1:] += np.maximum(fx, 0.0)      # fx > 0: the right cell gives
+    out[:, 1:] += np.maximum(fx, 0.0)  # fx > 0: the right cell gives
     out[:, :-1] += np.maximum(-fx, 0.0)
     out[1:, :] += np.maximum(fy, 0.0)
     out[:-1, :] += np.maximum(-fy, 0.0)

@@ -33,9 +33,9 @@ BoolArray = NDArray[np.bool_]
 class RegionStats:
     """Heights inside a region: the paper's highest point h and average height a (section 4.1.4)."""
 
-    max_m: float              # NaN when the region holds no cell
+    max_m: float  # NaN when the region holds no cell
     mean_m: float
-    volume_above_m3: float    # soil above the reference height
+    volume_above_m3: float  # soil above the reference height
     area_m2: float
     cells: int
 
@@ -43,13 +43,20 @@ class RegionStats:
 class Terrain:
     """A heightmap over the site with the design surface (``ground``) and an optional hard layer."""
 
-    def __init__(self, heights: ArrayLike, *, origin_xy: tuple[float, float] = (0.0, 0.0),
-                 resolution_m: float = 0.1, ground: ArrayLike | None = None,
-                 hard_z: ArrayLike | None = None) -> None:
+    def __init__(
+        self,
+        heights: ArrayLike,
+        *,
+        origin_xy: tuple[float, float] = (0.0, 0.0),
+        resolution_m: float = 0.1,
+        ground: ArrayLike | None = None,
+        hard_z: ArrayLike | None = None,
+    ) -> None:
         h = np.array(heights, dtype=np.float64, order="C")
         if h.ndim != 2 or min(h.shape) < 2:
-            raise SimulationError(f"terrain heights must be a 2-D array of at least 2 x 2 cells, "
-                                  f"got shape {h.shape}")
+            raise SimulationError(
+                f"terrain heights must be a 2-D array of at least 2 x 2 cells, got shape {h.shape}"
+            )
         if not (math.isfinite(resolution_m) and resolution_m > 0):
             raise SimulationError(f"terrain resolution must be positive, got {resolution_m}")
         if not np.isfinite(h).all():
@@ -68,20 +75,39 @@ class Terrain:
     # -- construction ---------------------------------------------------------------------------
 
     @classmethod
-    def flat(cls, x0: float, y0: float, width_m: float, length_m: float,
-             resolution_m: float = 0.1, height_m: float = 0.0) -> Terrain:
+    def flat(
+        cls,
+        x0: float,
+        y0: float,
+        width_m: float,
+        length_m: float,
+        resolution_m: float = 0.1,
+        height_m: float = 0.0,
+    ) -> Terrain:
         """A level site ``width_m`` along x by ``length_m`` along y from corner (x0, y0)."""
         nx = max(2, round(width_m / resolution_m))
         ny = max(2, round(length_m / resolution_m))
-        return cls(np.full((ny, nx), float(height_m)), origin_xy=(x0, y0),
-                   resolution_m=resolution_m)
+        return cls(
+            np.full((ny, nx), float(height_m)), origin_xy=(x0, y0), resolution_m=resolution_m
+        )
 
     def copy(self) -> Terrain:
-        return Terrain(self.heights, origin_xy=self.origin_xy, resolution_m=self.resolution_m,
-                       ground=self.ground, hard_z=self.hard_z)
+        return Terrain(
+            self.heights,
+            origin_xy=self.origin_xy,
+            resolution_m=self.resolution_m,
+            ground=self.ground,
+            hard_z=self.hard_z,
+        )
 
-    def add_pile(self, polygon_map: ArrayLike, height_m: float, *,
-                 side_slope_deg: float | None = None, update_ground: bool = False) -> float:
+    def add_pile(
+        self,
+        polygon_map: ArrayLike,
+        height_m: float,
+        *,
+        side_slope_deg: float | None = None,
+        update_ground: bool = False,
+    ) -> float:
         """Add a pile on ``polygon_map``: a box, or a trapezoid with sides at ``side_slope_deg``.
 
         The pile's footprint is the polygon; with a side slope its height at a cell is
@@ -160,8 +186,7 @@ class Terrain:
         cy = self.origin_xy[1] + (np.arange(ys.start, ys.stop) + 0.5) * r
         return cx.astype(np.float64), cy.astype(np.float64)
 
-    def window(self, x_min: float, y_min: float, x_max: float, y_max: float
-               ) -> tuple[slice, slice]:
+    def window(self, x_min: float, y_min: float, x_max: float, y_max: float) -> tuple[slice, slice]:
         """Row and column slices of the cells whose centres lie in the box (may be empty)."""
         ny, nx = self.heights.shape
         r = self.resolution_m
@@ -188,8 +213,10 @@ class Terrain:
         ix, iy = min(int(fx), nx - 2), min(int(fy), ny - 2)
         wx, wy = fx - ix, fy - iy
         h = self.heights
-        return float((h[iy, ix] * (1 - wx) + h[iy, ix + 1] * wx) * (1 - wy)
-                     + (h[iy + 1, ix] * (1 - wx) + h[iy + 1, ix + 1] * wx) * wy)
+        return float(
+            (h[iy, ix] * (1 - wx) + h[iy, ix + 1] * wx) * (1 - wy)
+            + (h[iy + 1, ix] * (1 - wx) + h[iy + 1, ix + 1] * wx) * wy
+        )
 
     def cell_height(self, x: float, y: float) -> float:
         """Height of the cell containing (x, y) (clamped to the grid)."""
@@ -228,15 +255,20 @@ class Terrain:
         mask = np.zeros(self.heights.shape, dtype=bool)
         if len(poly) < 3:
             return mask
-        iy, ix = self.window(float(poly[:, 0].min()), float(poly[:, 1].min()),
-                             float(poly[:, 0].max()), float(poly[:, 1].max()))
+        iy, ix = self.window(
+            float(poly[:, 0].min()),
+            float(poly[:, 1].min()),
+            float(poly[:, 0].max()),
+            float(poly[:, 1].max()),
+        )
         centres = self._centres_grid(iy, ix)
         if centres.size:
             mask[iy, ix] = points_in_polygon(centres, poly)
         return mask
 
-    def mask_fn(self, fn: Callable[[FloatArray], ArrayLike], *,
-                bbox: Sequence[float] | None = None) -> BoolArray:
+    def mask_fn(
+        self, fn: Callable[[FloatArray], ArrayLike], *, bbox: Sequence[float] | None = None
+    ) -> BoolArray:
         """Cells whose centre satisfies ``fn(points (N, 2)) -> (N,) bool`` (only in ``bbox``)."""
         mask = np.zeros(self.heights.shape, dtype=bool)
         iy, ix = self.window(*bbox) if bbox is not None else (slice(None), slice(None))
@@ -246,9 +278,11 @@ class Terrain:
             mask[iy, ix] = sub.reshape(centres.shape[:2])
         return mask
 
-    def mask_sector(self, pose: Pose2D, r_min_m: float, r_max_m: float, alpha_rad: float,
-                    beta_rad: float) -> BoolArray:
+    def mask_sector(
+        self, pose: Pose2D, r_min_m: float, r_max_m: float, alpha_rad: float, beta_rad: float
+    ) -> BoolArray:
         """Cells in the annulus sector ``|bearing - alpha| <= beta / 2`` of ``pose``'s frame."""
+
         def inside(p: FloatArray) -> BoolArray:
             loc = pose.to_local(p)
             rho = np.hypot(loc[:, 0], loc[:, 1])
@@ -266,16 +300,25 @@ class Terrain:
         if h.size == 0:
             return RegionStats(math.nan, math.nan, 0.0, 0.0, 0)
         vol = float(np.maximum(h - reference_m, 0.0).sum()) * self.cell_area_m2
-        return RegionStats(float(h.max()), float(h.mean()), vol, h.size * self.cell_area_m2,
-                           int(h.size))
+        return RegionStats(
+            float(h.max()), float(h.mean()), vol, h.size * self.cell_area_m2, int(h.size)
+        )
 
     def stats_in_polygon(self, polygon_map: ArrayLike, reference_m: float = 0.0) -> RegionStats:
         return self.stats(self.mask_polygon(polygon_map), reference_m)
 
-    def stats_in_sector(self, pose: Pose2D, r_min_m: float, r_max_m: float, alpha_rad: float,
-                        beta_rad: float, reference_m: float = 0.0) -> RegionStats:
-        return self.stats(self.mask_sector(pose, r_min_m, r_max_m, alpha_rad, beta_rad),
-                          reference_m)
+    def stats_in_sector(
+        self,
+        pose: Pose2D,
+        r_min_m: float,
+        r_max_m: float,
+        alpha_rad: float,
+        beta_rad: float,
+        reference_m: float = 0.0,
+    ) -> RegionStats:
+        return self.stats(
+            self.mask_sector(pose, r_min_m, r_max_m, alpha_rad, beta_rad), reference_m
+        )
 
     def stats_in_region(self, region: LocalRegion, reference_m: float = 0.0) -> RegionStats:
         """Stats over the cells ``region.contains`` (exact region, clipped to its zone)."""
@@ -283,8 +326,12 @@ class Terrain:
         if len(poly) < 3:
             return RegionStats(math.nan, math.nan, 0.0, 0.0, 0)
         pad = self.resolution_m
-        bbox = (poly[:, 0].min() - pad, poly[:, 1].min() - pad,
-                poly[:, 0].max() + pad, poly[:, 1].max() + pad)
+        bbox = (
+            poly[:, 0].min() - pad,
+            poly[:, 1].min() - pad,
+            poly[:, 0].max() + pad,
+            poly[:, 1].max() + pad,
+        )
         return self.stats(self.mask_fn(region.contains, bbox=bbox), reference_m)
 
     def total_volume_m3(self, reference_m: float = 0.0) -> float:
@@ -303,8 +350,14 @@ class Terrain:
             fn(rows, cols)
         self.version += 1
 
-    def cut_strip(self, p0: Sequence[float], p1: Sequence[float], lateral_xy: Sequence[float],
-                  width_m: float, capacity_m3: float) -> float:
+    def cut_strip(
+        self,
+        p0: Sequence[float],
+        p1: Sequence[float],
+        lateral_xy: Sequence[float],
+        width_m: float,
+        capacity_m3: float,
+    ) -> float:
         """Remove what the teeth sweep from ``p0`` to ``p1`` (map x, y, z); return m^3 removed.
 
         See ``soil_ops.strip_cut`` and ``docs/soil-model.md``: cells whose centre is in the strip
@@ -324,13 +377,22 @@ class Terrain:
         cx, cy = self._axes(iy, ix)
         hard = None if self.hard_z is None else self.hard_z[iy, ix]
         self._changing(iy, ix)
-        removed = soil_ops.strip_cut(win, hard, cx, cy, (p0[0], p0[1], p0[2]),
-                                     (p1[0], p1[1], p1[2]), (lateral_xy[0], lateral_xy[1]), hw,
-                                     capacity_m3 / self.cell_area_m2)
+        removed = soil_ops.strip_cut(
+            win,
+            hard,
+            cx,
+            cy,
+            (p0[0], p0[1], p0[2]),
+            (p1[0], p1[1], p1[2]),
+            (lateral_xy[0], lateral_xy[1]),
+            hw,
+            capacity_m3 / self.cell_area_m2,
+        )
         return removed * self.cell_area_m2
 
-    def deposit(self, xy: Sequence[float], volume_m3: float, repose_deg: float = 35.0, *,
-                relax: bool = True) -> float:
+    def deposit(
+        self, xy: Sequence[float], volume_m3: float, repose_deg: float = 35.0, *, relax: bool = True
+    ) -> float:
         """Pour ``volume_m3`` at ``xy``: a repose cone on the surface, then let loose soil settle.
 
         Returns the volume added (equal to ``volume_m3`` to rounding). A pile reaching the grid's
@@ -340,16 +402,34 @@ class Terrain:
         if not (math.isfinite(volume_m3) and volume_m3 >= 0.0):
             raise SimulationError(f"deposit volume must be a non-negative number, got {volume_m3}")
         if not self.contains_xy(x, y):
-            raise SimulationError(f"deposit point ({x:.2f}, {y:.2f}) is outside the terrain "
-                                  f"{_fmt_bounds(self.bounds)}")
+            raise SimulationError(
+                f"deposit point ({x:.2f}, {y:.2f}) is outside the terrain "
+                f"{_fmt_bounds(self.bounds)}"
+            )
         if volume_m3 == 0.0:
             return 0.0
         tan = math.tan(math.radians(repose_deg))
-        return deposit_cone(self.heights, self.origin_xy, self.resolution_m, x, y, volume_m3,
-                            tan, relax=relax, hard_z=self.hard_z, on_change=self._changing)
+        return deposit_cone(
+            self.heights,
+            self.origin_xy,
+            self.resolution_m,
+            x,
+            y,
+            volume_m3,
+            tan,
+            relax=relax,
+            hard_z=self.hard_z,
+            on_change=self._changing,
+        )
 
-    def relax(self, repose_deg: float = 35.0, *, bbox: Sequence[float] | None = None,
-              max_iter: int = 500, tol_m: float = 1e-4) -> int:
+    def relax(
+        self,
+        repose_deg: float = 35.0,
+        *,
+        bbox: Sequence[float] | None = None,
+        max_iter: int = 500,
+        tol_m: float = 1e-4,
+    ) -> int:
         """Slide soil steeper than ``repose_deg`` downhill (over ``bbox`` or everywhere).
 
         Keeps volume; never digs below the hard layer. Returns the iterations used.
@@ -369,18 +449,33 @@ class Terrain:
         """SHA-256 of the heights (bit-exact comparisons of runs)."""
         return hashlib.sha256(np.ascontiguousarray(self.heights).tobytes()).hexdigest()
 
-    def render(self, path: str | Path, *, title: str | None = None,
-               polygons: Sequence[ArrayLike] = (), **kwargs: object) -> Path:
+    def render(
+        self,
+        path: str | Path,
+        *,
+        title: str | None = None,
+        polygons: Sequence[ArrayLike] = (),
+        **kwargs: object,
+    ) -> Path:
         """Colour-mapped, hill-shaded heightmap with a scale bar, to PNG (see ``sim.render``)."""
         from sim.render import render_terrain
 
         return render_terrain(self, path, title=title, polygons=polygons, **kwargs)  # type: ignore[arg-type]
 
 
-def deposit_cone(heights: FloatArray, origin_xy: tuple[float, float], resolution_m: float,
-                 x: float, y: float, volume_m3: float, tan_repose: float, *, relax: bool = True,
-                 hard_z: FloatArray | None = None,
-                 on_change: Callable[[slice, slice], None] | None = None) -> float:
+def deposit_cone(
+    heights: FloatArray,
+    origin_xy: tuple[float, float],
+    resolution_m: float,
+    x: float,
+    y: float,
+    volume_m3: float,
+    tan_repose: float,
+    *,
+    relax: bool = True,
+    hard_z: FloatArray | None = None,
+    on_change: Callable[[slice, slice], None] | None = None,
+) -> float:
     """Pour a repose cone into ``heights`` at (x, y) (shared by the terrain and truck beds).
 
     ``on_change(rows, cols)`` is called with the window about to change, before it changes.
@@ -409,8 +504,14 @@ def deposit_cone(heights: FloatArray, origin_xy: tuple[float, float], resolution
     return (float(win.sum()) - before) * area
 
 
-def _disc_window(shape: tuple[int, ...], origin_xy: tuple[float, float], res: float, x: float,
-                 y: float, radius: float) -> tuple[slice, slice, FloatArray, FloatArray]:
+def _disc_window(
+    shape: tuple[int, ...],
+    origin_xy: tuple[float, float],
+    res: float,
+    x: float,
+    y: float,
+    radius: float,
+) -> tuple[slice, slice, FloatArray, FloatArray]:
     ny, nx = shape
     ix0 = max(0, math.floor((x - radius - origin_xy[0]) / res))
     ix1 = min(nx, math.ceil((x + radius - origin_xy[0]) / res) + 1)
@@ -421,8 +522,9 @@ def _disc_window(shape: tuple[int, ...], origin_xy: tuple[float, float], res: fl
     return slice(iy0, iy1), slice(ix0, ix1), cx.astype(np.float64), cy.astype(np.float64)
 
 
-def bilinear(h: FloatArray, origin_xy: tuple[float, float], res: float, x: ArrayLike,
-             y: ArrayLike) -> FloatArray:
+def bilinear(
+    h: FloatArray, origin_xy: tuple[float, float], res: float, x: ArrayLike, y: ArrayLike
+) -> FloatArray:
     """Bilinear interpolation of a cell-centred grid, clamped to the outer cell centres.
 
     Written for speed (the LiDAR samples tens of thousands of points per scan): in-place ops,

@@ -38,22 +38,36 @@ class TruckSpec:
     rail_width_m: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("length_m", "width_m", "bed_length_m", "bed_width_m", "bed_depth_m",
-                     "rail_height_m", "rated_payload_t", "max_payload_t", "bed_resolution_m"):
+        for name in (
+            "length_m",
+            "width_m",
+            "bed_length_m",
+            "bed_width_m",
+            "bed_depth_m",
+            "rail_height_m",
+            "rated_payload_t",
+            "max_payload_t",
+            "bed_resolution_m",
+        ):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise SimulationError(f"truck spec '{self.name}': {name} must be a positive "
-                                      f"number, got {v!r}")
+                raise SimulationError(
+                    f"truck spec '{self.name}': {name} must be a positive number, got {v!r}"
+                )
         if self.bed_length_m > self.length_m or self.bed_width_m > self.width_m:
-            raise SimulationError(f"truck spec '{self.name}': the bed "
-                                  f"({self.bed_length_m} x {self.bed_width_m} m) does not fit the "
-                                  f"truck ({self.length_m} x {self.width_m} m)")
+            raise SimulationError(
+                f"truck spec '{self.name}': the bed "
+                f"({self.bed_length_m} x {self.bed_width_m} m) does not fit the "
+                f"truck ({self.length_m} x {self.width_m} m)"
+            )
         if self.bed_depth_m >= self.rail_height_m:
-            raise SimulationError(f"truck spec '{self.name}': bed_depth_m must be below "
-                                  f"rail_height_m")
+            raise SimulationError(
+                f"truck spec '{self.name}': bed_depth_m must be below rail_height_m"
+            )
         if self.max_payload_t < self.rated_payload_t:
-            raise SimulationError(f"truck spec '{self.name}': max_payload_t must be at least "
-                                  f"rated_payload_t")
+            raise SimulationError(
+                f"truck spec '{self.name}': max_payload_t must be at least rated_payload_t"
+            )
 
     @property
     def bed_offset_m(self) -> float:
@@ -68,25 +82,40 @@ class TruckSpec:
     @staticmethod
     def rigid_40t() -> TruckSpec:
         """A Cat 770-class rigid hauler: 36.3 t rated (Cat 770G); bed figures are estimates."""
-        return TruckSpec(name="rigid-40t", length_m=9.8, width_m=4.6, bed_length_m=6.2,
-                         bed_width_m=3.9, bed_depth_m=1.6, rail_height_m=3.6,
-                         rated_payload_t=36.3, max_payload_t=40.0)
+        return TruckSpec(
+            name="rigid-40t",
+            length_m=9.8,
+            width_m=4.6,
+            bed_length_m=6.2,
+            bed_width_m=3.9,
+            bed_depth_m=1.6,
+            rail_height_m=3.6,
+            rated_payload_t=36.3,
+            max_payload_t=40.0,
+        )
 
 
 class SimTruck:
     """One simulated truck; the world moves it with ``set_pose`` and reads its ``bed()``."""
 
-    def __init__(self, id: str, spec: TruckSpec, pose: Pose2D, *, density_t_m3: float = 1.8,
-                 ground_fn: Callable[[float, float], float] | None = None) -> None:
+    def __init__(
+        self,
+        id: str,
+        spec: TruckSpec,
+        pose: Pose2D,
+        *,
+        density_t_m3: float = 1.8,
+        ground_fn: Callable[[float, float], float] | None = None,
+    ) -> None:
         self.id = id
         self.spec = spec
         self.density_t_m3 = density_t_m3
         nx = max(2, round(spec.bed_length_m / spec.bed_resolution_m))
         ny = max(2, round(spec.bed_width_m / spec.bed_resolution_m))
-        self.load = np.zeros((ny, nx))          # thickness above the bed floor (m)
+        self.load = np.zeros((ny, nx))  # thickness above the bed floor (m)
         self.spotted = False
         self.on_site = True
-        self.hauled_m3 = 0.0                    # soil taken off site by empty_bed()
+        self.hauled_m3 = 0.0  # soil taken off site by empty_bed()
         self.ground_z_m = 0.0
         self.version = 0
         self._ground_fn = ground_fn
@@ -175,8 +204,10 @@ class SimTruck:
         height on the rails and the rest of the body (as the LiDAR sees it)."""
         lx, ly = self.bed_local(x, y)
         s = self.spec
-        if (abs(lx) < s.bed_length_m / 2 - s.rail_width_m
-                and abs(ly) < s.bed_width_m / 2 - s.rail_width_m):
+        if (
+            abs(lx) < s.bed_length_m / 2 - s.rail_width_m
+            and abs(ly) < s.bed_width_m / 2 - s.rail_width_m
+        ):
             iy, ix = self._bed_cell(lx, ly)
             return self.floor_z_m + float(self.load[iy, ix])
         return self.rail_z_m
@@ -195,7 +226,7 @@ class SimTruck:
     # -- soil -----------------------------------------------------------------------------------
 
     def load_m3(self) -> float:
-        return float(self.load.sum()) * self.spec.bed_resolution_m ** 2
+        return float(self.load.sum()) * self.spec.bed_resolution_m**2
 
     def payload_t(self, density_t_m3: float | None = None) -> float:
         d = self.density_t_m3 if density_t_m3 is None else density_t_m3
@@ -209,12 +240,29 @@ class SimTruck:
         hl, hw = self.spec.bed_length_m / 2, self.spec.bed_width_m / 2
         lx, ly = min(max(lx, -hl), hl), min(max(ly, -hw), hw)
         self._changing()
-        return deposit_cone(self.load, (-hl, -hw), self.spec.bed_resolution_m, lx, ly, volume_m3,
-                            math.tan(math.radians(repose_deg)), relax=True,
-                            hard_z=np.zeros_like(self.load))
+        return deposit_cone(
+            self.load,
+            (-hl, -hw),
+            self.spec.bed_resolution_m,
+            lx,
+            ly,
+            volume_m3,
+            math.tan(math.radians(repose_deg)),
+            relax=True,
+            hard_z=np.zeros_like(self.load),
+        )
 
     def bed(self) -> TruckBed:
         """The bed as the fleet reports it onto an excavator's blackboard."""
         s = self.spec
-        return TruckBed(self.id, self.bed_pose(), s.bed_length_m, s.bed_width_m, self.floor_z_m,
-                        self.rail_z_m, self.payload_t(), s.rated_payload_t, s.max_payload_t)
+        return TruckBed(
+            self.id,
+            self.bed_pose(),
+            s.bed_length_m,
+            s.bed_width_m,
+            self.floor_z_m,
+            self.rail_z_m,
+            self.payload_t(),
+            s.rated_payload_t,
+            s.max_payload_t,
+        )

@@ -34,14 +34,16 @@ class SoilParams:
 
     density_t_m3: float = 1.8
     repose_deg: float = 35.0
-    leak_open_deg: float = 40.0     # a carried load drops out once the bucket opens this far
-    fill_limit: float = 1.0         # bucket holds fill_limit x its heaped volume
+    leak_open_deg: float = 40.0  # a carried load drops out once the bucket opens this far
+    fill_limit: float = 1.0  # bucket holds fill_limit x its heaped volume
 
     def __post_init__(self) -> None:
-        for name, ok in (("density_t_m3", self.density_t_m3 > 0),
-                         ("repose_deg", 0 < self.repose_deg < 90),
-                         ("leak_open_deg", 0 <= self.leak_open_deg < 180),
-                         ("fill_limit", self.fill_limit > 0)):
+        for name, ok in (
+            ("density_t_m3", self.density_t_m3 > 0),
+            ("repose_deg", 0 < self.repose_deg < 90),
+            ("leak_open_deg", 0 <= self.leak_open_deg < 180),
+            ("fill_limit", self.fill_limit > 0),
+        ):
             if not ok or not math.isfinite(getattr(self, name)):
                 raise SimulationError(f"SoilParams.{name} = {getattr(self, name)!r} is invalid")
 
@@ -62,16 +64,25 @@ class _Budget:
 class World:
     """Clock, terrain, machines and trucks; deterministic for a given scenario and seed."""
 
-    def __init__(self, terrain: Terrain, *, seed: int, soil: SoilParams | None = None,
-                 physics_dt_s: float = 0.01, frame_rate_hz: float = 10.0) -> None:
+    def __init__(
+        self,
+        terrain: Terrain,
+        *,
+        seed: int,
+        soil: SoilParams | None = None,
+        physics_dt_s: float = 0.01,
+        frame_rate_hz: float = 10.0,
+    ) -> None:
         if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**63:
             raise SimulationError(f"seed must be a non-negative integer, got {seed!r}")
         if not (math.isfinite(physics_dt_s) and 0 < physics_dt_s <= 0.1):
             raise SimulationError(f"physics_dt_s must be in (0, 0.1], got {physics_dt_s!r}")
         spf = 1.0 / (frame_rate_hz * physics_dt_s)
         if abs(spf - round(spf)) > 1e-9 or round(spf) < 1:
-            raise SimulationError(f"the sensor frame period 1/{frame_rate_hz} s must be a whole "
-                                  f"number of physics steps of {physics_dt_s} s")
+            raise SimulationError(
+                f"the sensor frame period 1/{frame_rate_hz} s must be a whole "
+                f"number of physics steps of {physics_dt_s} s"
+            )
         self.terrain = terrain
         self.seed = seed
         self.soil = soil or SoilParams()
@@ -90,12 +101,19 @@ class World:
 
     # -- building the scenario ------------------------------------------------------------------
 
-    def add_excavator(self, id: str, model: MachineModel, pose: Pose2D, *,
-                      lidar: LidarConfig | None = None,
-                      tracker_factory: TrackerFactory | None = None,
-                      joints_rad: tuple[float, float, float, float] | None = None,
-                      arm: ArmParams | None = None, base: BaseParams | None = None,
-                      rtk: RtkConfig | None = None) -> SimMachine:
+    def add_excavator(
+        self,
+        id: str,
+        model: MachineModel,
+        pose: Pose2D,
+        *,
+        lidar: LidarConfig | None = None,
+        tracker_factory: TrackerFactory | None = None,
+        joints_rad: tuple[float, float, float, float] | None = None,
+        arm: ArmParams | None = None,
+        base: BaseParams | None = None,
+        rtk: RtkConfig | None = None,
+    ) -> SimMachine:
         """Put an excavator on the site; ``joints_rad`` defaults to a carry pose (bucket curled)."""
         if id in self.machines or id in self.trucks:
             raise SimulationError(f"there is already a machine or truck called '{id}'")
@@ -107,14 +125,32 @@ class World:
         q0 = carry_pose(model) if joints_rad is None else tuple(float(v) for v in joints_rad)
         _check_joints(model, q0, id)
         lidar = lidar or LidarConfig()
-        m = SimMachine(self, len(self.machines), id, model, pose, lidar=lidar,
-                       tracker_factory=tracker_factory, arm=arm or ArmParams(),
-                       base=base or BaseParams(), rtk=rtk or RtkConfig(), joints_rad=q0)
+        m = SimMachine(
+            self,
+            len(self.machines),
+            id,
+            model,
+            pose,
+            lidar=lidar,
+            tracker_factory=tracker_factory,
+            arm=arm or ArmParams(),
+            base=base or BaseParams(),
+            rtk=rtk or RtkConfig(),
+            joints_rad=q0,
+        )
         self.machines[id] = m
         m._frame(self.steps // self.steps_per_frame)
-        self._scenario.append({"kind": "excavator", "id": id, "model": _model_key(model),
-                               "lidar": asdict(lidar), "arm": _plain(m.arm_params),
-                               "base": asdict(m.base_params), "rtk": asdict(m.sensors.rtk)})
+        self._scenario.append(
+            {
+                "kind": "excavator",
+                "id": id,
+                "model": _model_key(model),
+                "lidar": asdict(lidar),
+                "arm": _plain(m.arm_params),
+                "base": asdict(m.base_params),
+                "rtk": asdict(m.sensors.rtk),
+            }
+        )
         return m
 
     def add_truck(self, id: str, spec: TruckSpec, pose: Pose2D) -> SimTruck:
@@ -122,16 +158,19 @@ class World:
         if id in self.machines or id in self.trucks:
             raise SimulationError(f"there is already a machine or truck called '{id}'")
         self._check_pose(pose, 0.0, f"truck '{id}'")
-        truck = SimTruck(id, spec, pose, density_t_m3=self.soil.density_t_m3,
-                         ground_fn=self._truck_ground)
+        truck = SimTruck(
+            id, spec, pose, density_t_m3=self.soil.density_t_m3, ground_fn=self._truck_ground
+        )
         self.trucks[id] = truck
         self._scenario.append({"kind": "truck", "id": id, "spec": asdict(spec)})
         return truck
 
     def _truck_ground(self, x: float, y: float) -> float:
         if not self.terrain.contains_xy(x, y):
-            raise SimulationError(f"truck pose ({x:.2f}, {y:.2f}) is outside the site "
-                                  f"{_bounds(self.terrain)}; use depart() for trucks off site")
+            raise SimulationError(
+                f"truck pose ({x:.2f}, {y:.2f}) is outside the site "
+                f"{_bounds(self.terrain)}; use depart() for trucks off site"
+            )
         return self.terrain.height_at_xy(x, y)
 
     def footprint_margin_m(self, model: MachineModel) -> float:
@@ -143,8 +182,10 @@ class World:
         if not all(isinstance(v, int | float) and math.isfinite(v) for v in vals):
             raise SimulationError(f"{what}: pose must be finite, got {pose}")
         if not self.terrain.contains_xy(pose.x, pose.y, margin):
-            raise SimulationError(f"{what}: pose ({pose.x:.2f}, {pose.y:.2f}) is off the site "
-                                  f"{_bounds(self.terrain)} (needs {margin:.1f} m inside)")
+            raise SimulationError(
+                f"{what}: pose ({pose.x:.2f}, {pose.y:.2f}) is off the site "
+                f"{_bounds(self.terrain)} (needs {margin:.1f} m inside)"
+            )
 
     # -- time -----------------------------------------------------------------------------------
 
@@ -165,15 +206,18 @@ class World:
 
     def advance(self, duration_s: float) -> None:
         """Step for ``duration_s`` (a whole number of physics steps, to 1e-6 of a step)."""
-        if not (isinstance(duration_s, int | float) and math.isfinite(duration_s)
-                and duration_s >= 0):
-            raise SimulationError(f"advance: duration must be a non-negative number of seconds, "
-                                  f"got {duration_s!r}")
+        if not (
+            isinstance(duration_s, int | float) and math.isfinite(duration_s) and duration_s >= 0
+        ):
+            raise SimulationError(
+                f"advance: duration must be a non-negative number of seconds, got {duration_s!r}"
+            )
         n = duration_s / self.physics_dt_s
         k = round(n)
         if abs(n - k) > 1e-6:
-            raise SimulationError(f"advance: {duration_s} s is not a whole number of "
-                                  f"{self.physics_dt_s} s steps")
+            raise SimulationError(
+                f"advance: {duration_s} s is not a whole number of {self.physics_dt_s} s steps"
+            )
         step = self.step
         for _ in range(k):
             step()
@@ -212,11 +256,18 @@ class World:
         hauled = sum(t.hauled_m3 for t in self.trucks.values())
         total = terrain + buckets + beds + hauled + b.spill_m3
         error = total - b.initial_m3
-        return {"terrain_m3": terrain, "buckets_m3": buckets, "beds_m3": beds,
-                "hauled_m3": hauled, "spill_m3": b.spill_m3, "total_m3": total,
-                "initial_m3": b.initial_m3, "error_m3": error,
-                "relative_error": error / b.initial_m3 if b.initial_m3 else error,
-                "datum_m": b.datum_m}
+        return {
+            "terrain_m3": terrain,
+            "buckets_m3": buckets,
+            "beds_m3": beds,
+            "hauled_m3": hauled,
+            "spill_m3": b.spill_m3,
+            "total_m3": total,
+            "initial_m3": b.initial_m3,
+            "error_m3": error,
+            "relative_error": error / b.initial_m3 if b.initial_m3 else error,
+            "datum_m": b.datum_m,
+        }
 
     # -- identity, checkpoints, pictures --------------------------------------------------------
 
@@ -227,9 +278,16 @@ class World:
         h.update(self._initial_terrain.tobytes())
         h.update(self._initial_ground.tobytes())
         h.update(b"" if t.hard_z is None else t.hard_z.tobytes())
-        meta = {"origin": t.origin_xy, "res": t.resolution_m, "shape": t.shape,
-                "seed": self.seed, "soil": asdict(self.soil), "dt": self.physics_dt_s,
-                "spf": self.steps_per_frame, "entities": self._scenario}
+        meta = {
+            "origin": t.origin_xy,
+            "res": t.resolution_m,
+            "shape": t.shape,
+            "seed": self.seed,
+            "soil": asdict(self.soil),
+            "dt": self.physics_dt_s,
+            "spf": self.steps_per_frame,
+            "entities": self._scenario,
+        }
         h.update(json.dumps(meta, sort_keys=True, default=repr).encode())
         return h.hexdigest()[:32]
 
@@ -239,8 +297,13 @@ class World:
         return save(self, Path(path))
 
     @classmethod
-    def load_checkpoint(cls, path: str | Path, *, expected_fingerprint: str | None = None,
-                        tracker_factory: TrackerFactory | None = None) -> World:
+    def load_checkpoint(
+        cls,
+        path: str | Path,
+        *,
+        expected_fingerprint: str | None = None,
+        tracker_factory: TrackerFactory | None = None,
+    ) -> World:
         """Rebuild a world from a checkpoint file alone (machine models travel in the file).
 
         Trackers: ``tracker_factory`` if given, else the factory recorded in the file when it is
@@ -248,8 +311,9 @@ class World:
         """
         from sim.checkpoint import load
 
-        return load(Path(path), expected_fingerprint=expected_fingerprint,
-                    tracker_factory=tracker_factory)
+        return load(
+            Path(path), expected_fingerprint=expected_fingerprint, tracker_factory=tracker_factory
+        )
 
     def restore_checkpoint(self, path: str | Path) -> None:
         """Put this world back to a checkpoint of the same scenario (else ``SimulationError``,
@@ -294,9 +358,11 @@ def _check_joints(model: MachineModel, q: tuple[float, ...], id: str) -> None:
     for name, v in zip(JOINTS, q, strict=True):
         lim = model.joint(name)
         if not lim.contains(v, 1e-6):
-            raise SimulationError(f"excavator '{id}': {name} {math.degrees(v):.1f} deg is outside "
-                                  f"[{math.degrees(lim.lo_rad):.1f}, "
-                                  f"{math.degrees(lim.hi_rad):.1f}] deg")
+            raise SimulationError(
+                f"excavator '{id}': {name} {math.degrees(v):.1f} deg is outside "
+                f"[{math.degrees(lim.lo_rad):.1f}, "
+                f"{math.degrees(lim.hi_rad):.1f}] deg"
+            )
 
 
 def _model_key(model: MachineModel) -> dict[str, Any]:

@@ -40,7 +40,7 @@ class MoveConstraints:
     reverse_allowed: bool
     speed_limit_m_s: float
     turning_radius_m: float
-    nominal: tuple[Any, ...] = ()     # PathSegment-like: .sample(step_m) -> [Pose2D], .reverse
+    nominal: tuple[Any, ...] = ()  # PathSegment-like: .sample(step_m) -> [Pose2D], .reverse
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,15 +48,20 @@ class BaseMovePlan:
     """The BMSP's answer with how it was obtained."""
 
     path: BasePath
-    source: str                        # "nominal", "hybrid_astar", "ompl:bitstar", "in place"
+    source: str  # "nominal", "hybrid_astar", "ompl:bitstar", "in place"
     planned: PlannedPath | None = None
     grid: OccupancyGrid | None = None
     grid_stats: OccupancyStats | None = None
 
 
-def constraints_for(move: Any, model: MachineModel, *, reverse_allowed: bool | None = None,
-                    speed_limit_m_s: float | None = None,
-                    min_turning_radius_m: float | None = None) -> MoveConstraints:
+def constraints_for(
+    move: Any,
+    model: MachineModel,
+    *,
+    reverse_allowed: bool | None = None,
+    speed_limit_m_s: float | None = None,
+    min_turning_radius_m: float | None = None,
+) -> MoveConstraints:
     """Read a ``BaseMove``-like move (or a bare ``Pose2D`` target) into ``MoveConstraints``.
 
     The turning radius is never below the machine's soft-ground minimum, and the speed never
@@ -71,31 +76,55 @@ def constraints_for(move: Any, model: MachineModel, *, reverse_allowed: bool | N
         target, nominal = move.target, tuple(getattr(move, "path", ()) or ())
         rev = bool(move.reverse_allowed) if reverse_allowed is None else reverse_allowed
         speed = float(move.speed_limit_m_s) if speed_limit_m_s is None else speed_limit_m_s
-        radius = float(move.min_turning_radius_m if min_turning_radius_m is None
-                       else min_turning_radius_m)
+        radius = float(
+            move.min_turning_radius_m if min_turning_radius_m is None else min_turning_radius_m
+        )
     else:
-        raise InputError(f"cannot read a base move from {type(move).__name__}", field="move",
-                         valid="a BaseMove (target, constraints) or a Pose2D target")
+        raise InputError(
+            f"cannot read a base move from {type(move).__name__}",
+            field="move",
+            valid="a BaseMove (target, constraints) or a Pose2D target",
+        )
     if not speed > 0.0:
         raise InputError(f"speed limit {speed} m/s", field="speed_limit_m_s", valid="> 0")
-    return MoveConstraints(target, rev, min(speed, model.travel_speed_m_s),
-                           max(radius, model.min_turning_radius_soft_m), nominal)
+    return MoveConstraints(
+        target,
+        rev,
+        min(speed, model.travel_speed_m_s),
+        max(radius, model.min_turning_radius_soft_m),
+        nominal,
+    )
 
 
-def plan_base_move(start: Pose2D, move: Any, grid: OccupancyGrid, model: MachineModel, *,
-                   backend: str = "hybrid_astar", **options: Any) -> BasePath:
+def plan_base_move(
+    start: Pose2D,
+    move: Any,
+    grid: OccupancyGrid,
+    model: MachineModel,
+    *,
+    backend: str = "hybrid_astar",
+    **options: Any,
+) -> BasePath:
     """Waypoints from ``start`` to the move's target; see ``plan_base_move_detailed``."""
     return plan_base_move_detailed(start, move, grid, model, backend=backend, **options).path
 
 
-def plan_base_move_detailed(start: Pose2D, move: Any, grid: OccupancyGrid, model: MachineModel,
-                            *, backend: str = "hybrid_astar", reverse_allowed: bool | None = None,
-                            speed_limit_m_s: float | None = None,
-                            min_turning_radius_m: float | None = None,
-                            goal_tolerance_m: float = 0.2,
-                            goal_tolerance_rad: float = math.radians(3.0),
-                            use_nominal: bool = True, waypoint_spacing_m: float = 0.25,
-                            planner_options: dict[str, Any] | None = None) -> BaseMovePlan:
+def plan_base_move_detailed(
+    start: Pose2D,
+    move: Any,
+    grid: OccupancyGrid,
+    model: MachineModel,
+    *,
+    backend: str = "hybrid_astar",
+    reverse_allowed: bool | None = None,
+    speed_limit_m_s: float | None = None,
+    min_turning_radius_m: float | None = None,
+    goal_tolerance_m: float = 0.2,
+    goal_tolerance_rad: float = math.radians(3.0),
+    use_nominal: bool = True,
+    waypoint_spacing_m: float = 0.25,
+    planner_options: dict[str, Any] | None = None,
+) -> BaseMovePlan:
     """Plan one base move: the nominal path if it is clear, else the chosen backend.
 
     ``backend`` is ``"hybrid_astar"`` or ``"ompl"`` (BIT* unless ``planner_options`` names
@@ -103,10 +132,16 @@ def plan_base_move_detailed(start: Pose2D, move: Any, grid: OccupancyGrid, model
     exists, ``InputError`` for an unknown backend or bad constraints.
     """
     if backend not in BACKENDS:
-        raise InputError(f"unknown BMSP backend '{backend}'", field="backend",
-                         valid=", ".join(BACKENDS))
-    c = constraints_for(move, model, reverse_allowed=reverse_allowed,
-                        speed_limit_m_s=speed_limit_m_s, min_turning_radius_m=min_turning_radius_m)
+        raise InputError(
+            f"unknown BMSP backend '{backend}'", field="backend", valid=", ".join(BACKENDS)
+        )
+    c = constraints_for(
+        move,
+        model,
+        reverse_allowed=reverse_allowed,
+        speed_limit_m_s=speed_limit_m_s,
+        min_turning_radius_m=min_turning_radius_m,
+    )
     if grid.footprint is None:
         grid = grid.with_footprint(model.footprint_m)
 
@@ -115,10 +150,12 @@ def plan_base_move_detailed(start: Pose2D, move: Any, grid: OccupancyGrid, model
         return BasePath(p, r, c.speed_limit_m_s, goal_tolerance_m, goal_tolerance_rad, label)
 
     if _within(start, c.target, goal_tolerance_m, goal_tolerance_rad):
-        poses = np.array([[start.x, start.y, start.heading_rad],
-                          [c.target.x, c.target.y, c.target.heading_rad]])
-        return BaseMovePlan(as_path(poses, np.zeros(2, dtype=bool), "in place"), "in place",
-                            grid=grid)
+        poses = np.array(
+            [[start.x, start.y, start.heading_rad], [c.target.x, c.target.y, c.target.heading_rad]]
+        )
+        return BaseMovePlan(
+            as_path(poses, np.zeros(2, dtype=bool), "in place"), "in place", grid=grid
+        )
     if use_nominal and c.nominal:
         nominal = _nominal_poses(c, start, grid)
         if nominal is not None:
@@ -129,11 +166,19 @@ def plan_base_move_detailed(start: Pose2D, move: Any, grid: OccupancyGrid, model
     return BaseMovePlan(as_path(planned.poses, planned.reverse, label), source, planned, grid)
 
 
-def plan_base_move_from_cloud(start: Pose2D, move: Any, points_map: ArrayLike,
-                              model: MachineModel, *, resolution_m: float = 0.25,
-                              margin_m: float = 15.0, ground_z: float | None = None,
-                              max_step_m: float = 0.5, max_slope_deg: float = 20.0,
-                              **options: Any) -> BaseMovePlan:
+def plan_base_move_from_cloud(
+    start: Pose2D,
+    move: Any,
+    points_map: ArrayLike,
+    model: MachineModel,
+    *,
+    resolution_m: float = 0.25,
+    margin_m: float = 15.0,
+    ground_z: float | None = None,
+    max_step_m: float = 0.5,
+    max_slope_deg: float = 20.0,
+    **options: Any,
+) -> BaseMovePlan:
     """Build the occupancy grid around start and target from the LiDAR points, then plan.
 
     The grid spans the start, the target and the nominal path with ``margin_m`` around them.
@@ -141,16 +186,23 @@ def plan_base_move_from_cloud(start: Pose2D, move: Any, points_map: ArrayLike,
     """
     c = constraints_for(move, model)
     origin, size = grid_extent(start, c, margin_m)
-    grid, stats = occupancy_from_points(points_map, origin_xy=origin, size_m=size,
-                                        resolution_m=resolution_m, ground_z=ground_z,
-                                        max_step_m=max_step_m, max_slope_deg=max_slope_deg,
-                                        footprint=model.footprint_m)
+    grid, stats = occupancy_from_points(
+        points_map,
+        origin_xy=origin,
+        size_m=size,
+        resolution_m=resolution_m,
+        ground_z=ground_z,
+        max_step_m=max_step_m,
+        max_slope_deg=max_slope_deg,
+        footprint=model.footprint_m,
+    )
     plan = plan_base_move_detailed(start, move, grid, model, **options)
     return BaseMovePlan(plan.path, plan.source, plan.planned, grid, stats)
 
 
-def grid_extent(start: Pose2D, c: MoveConstraints,
-                margin_m: float) -> tuple[tuple[float, float], tuple[float, float]]:
+def grid_extent(
+    start: Pose2D, c: MoveConstraints, margin_m: float
+) -> tuple[tuple[float, float], tuple[float, float]]:
     """(origin, size) of a grid holding start, target and nominal path with a margin."""
     pts = [(start.x, start.y), (c.target.x, c.target.y)]
     for seg in c.nominal:
@@ -161,8 +213,9 @@ def grid_extent(start: Pose2D, c: MoveConstraints,
     return (float(lo[0]), float(lo[1])), (float(hi[0] - lo[0]), float(hi[1] - lo[1]))
 
 
-def thin_waypoints(poses: NDArray[np.float64], reverse: NDArray[np.bool_],
-                   spacing_m: float) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+def thin_waypoints(
+    poses: NDArray[np.float64], reverse: NDArray[np.bool_], spacing_m: float
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Keep a pose about every ``spacing_m``, always the first, the last and each cusp."""
     p = np.asarray(poses, dtype=float)
     r = np.asarray(reverse, dtype=bool)
@@ -185,17 +238,31 @@ def _within(a: Pose2D, b: Pose2D, tol_m: float, tol_rad: float) -> bool:
     return a.distance(b) <= tol_m and abs(wrap_angle(a.heading_rad - b.heading_rad)) <= tol_rad
 
 
-def _run_backend(backend: str, start: Pose2D, c: MoveConstraints, grid: OccupancyGrid,
-                 options: dict[str, Any]) -> PlannedPath:
+def _run_backend(
+    backend: str, start: Pose2D, c: MoveConstraints, grid: OccupancyGrid, options: dict[str, Any]
+) -> PlannedPath:
     if backend == "hybrid_astar":
-        return hybrid_astar(start, c.target, grid, turning_radius_m=c.turning_radius_m,
-                            reverse_allowed=c.reverse_allowed, **options)
-    return ompl_plan(start, c.target, grid, turning_radius_m=c.turning_radius_m,
-                     reverse_allowed=c.reverse_allowed, **options)
+        return hybrid_astar(
+            start,
+            c.target,
+            grid,
+            turning_radius_m=c.turning_radius_m,
+            reverse_allowed=c.reverse_allowed,
+            **options,
+        )
+    return ompl_plan(
+        start,
+        c.target,
+        grid,
+        turning_radius_m=c.turning_radius_m,
+        reverse_allowed=c.reverse_allowed,
+        **options,
+    )
 
 
-def _nominal_poses(c: MoveConstraints, start: Pose2D,
-                   grid: OccupancyGrid) -> tuple[NDArray[np.float64], NDArray[np.bool_]] | None:
+def _nominal_poses(
+    c: MoveConstraints, start: Pose2D, grid: OccupancyGrid
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]] | None:
     """The high-level planner's nominal path when it starts at ``start``, ends at the target,
     keeps the turning radius and is collision-free; else None (the BMSP then plans)."""
     step = grid.check_step_m
@@ -208,8 +275,10 @@ def _nominal_poses(c: MoveConstraints, start: Pose2D,
     poses = np.concatenate(parts)
     reverse = np.concatenate(flags)
     first, last = Pose2D(*poses[0]), Pose2D(*poses[-1])
-    if not (_within(first, start, 0.3, math.radians(5.0))
-            and _within(last, c.target, 0.05, math.radians(1.0))):
+    if not (
+        _within(first, start, 0.3, math.radians(5.0))
+        and _within(last, c.target, 0.05, math.radians(1.0))
+    ):
         return None
     if reverse.any() and not c.reverse_allowed:
         return None
@@ -230,7 +299,7 @@ def max_curvature(poses: ArrayLike) -> float:
     dh = np.abs(np.angle(np.exp(1j * np.diff(p[:, 2]))))
     moving = ds > 1e-6
     if (~moving & (dh > 1e-6)).any():
-        return math.inf                # a turn on the spot
+        return math.inf  # a turn on the spot
     return float((dh[moving] / ds[moving]).max()) if moving.any() else 0.0
 
 
@@ -240,5 +309,7 @@ def check_path(path: BasePath, grid: OccupancyGrid, turning_radius_m: float) -> 
         raise PlanningError(f"path '{path.label}' collides with an obstacle")
     k = max_curvature(path.poses)
     if k > 1.0 / turning_radius_m * 1.01:
-        raise PlanningError(f"path '{path.label}' turns with radius {1.0 / k:.2f} m, below "
-                            f"the minimum of {turning_radius_m:g} m")
+        raise PlanningError(
+            f"path '{path.label}' turns with radius {1.0 / k:.2f} m, below "
+            f"the minimum of {turning_radius_m:g} m"
+        )

@@ -32,10 +32,10 @@ from skills.machine import BasePath, TrackCommand
 class PidGains:
     """Gains of one joint's position loop; output is a velocity command (rad/s)."""
 
-    kp: float = 3.0           # 1/s: closes the position error in about 1/kp seconds
-    ki: float = 0.8           # 1/s^2: removes the offset a valve dead band leaves
-    kd: float = 0.0           # s: the encoders are noisy at 100 Hz; off by default
-    integral_limit: float = 0.05   # rad s: anti-windup clamp of the integral state
+    kp: float = 3.0  # 1/s: closes the position error in about 1/kp seconds
+    ki: float = 0.8  # 1/s^2: removes the offset a valve dead band leaves
+    kd: float = 0.0  # s: the encoders are noisy at 100 Hz; off by default
+    integral_limit: float = 0.05  # rad s: anti-windup clamp of the integral state
 
 
 class PidController:
@@ -118,14 +118,21 @@ class ValveTable:
         return self.current_ma[-1]
 
     @staticmethod
-    def progressive(max_velocity: float, *, dead_band_ma: float = 180.0,
-                    max_current_ma: float = 600.0, exponent: float = 1.4,
-                    points: int = 11) -> ValveTable:
+    def progressive(
+        max_velocity: float,
+        *,
+        dead_band_ma: float = 180.0,
+        max_current_ma: float = 600.0,
+        exponent: float = 1.4,
+        points: int = 11,
+    ) -> ValveTable:
         """A typical proportional valve: flow grows as (i - dead band)^exponent up to full flow."""
         f = [k / (points - 1) for k in range(points)]
         span = max_current_ma - dead_band_ma
-        return ValveTable(tuple(max_velocity * x for x in f),
-                          tuple(dead_band_ma + span * x ** (1.0 / exponent) for x in f))
+        return ValveTable(
+            tuple(max_velocity * x for x in f),
+            tuple(dead_band_ma + span * x ** (1.0 / exponent) for x in f),
+        )
 
     def current_for(self, velocity: float) -> float:
         """Valve current (mA) that gives ``velocity``; 0 for 0, saturating at full current."""
@@ -158,8 +165,10 @@ def joint_tables(model: MachineModel, **kwargs: float) -> tuple[ValveTable, ...]
     """One progressive ``ValveTable`` per arm joint, full flow at the joint's rate limit."""
     from skills.catalogue import JOINTS
 
-    return tuple(ValveTable.progressive(model.joint(n).rate_rad_s, **kwargs)  # type: ignore[arg-type]
-                 for n in JOINTS)
+    return tuple(
+        ValveTable.progressive(model.joint(n).rate_rad_s, **kwargs)  # type: ignore[arg-type]
+        for n in JOINTS
+    )
 
 
 def track_table(model: MachineModel, **kwargs: float) -> ValveTable:
@@ -173,10 +182,10 @@ def track_table(model: MachineModel, **kwargs: float) -> ValveTable:
 @dataclass(frozen=True)
 class PurePursuitParams:
     lookahead_m: float = 2.0
-    slow_radius_m: float = 2.5        # speed ramps down linearly inside this distance of a stop
-    min_speed_m_s: float = 0.08       # creep speed so the last centimetres are covered
-    cusp_tolerance_m: float = 0.3     # how close to a direction change before switching
-    heading_gain: float = 1.5         # 1/s, turn-in-place on the goal heading
+    slow_radius_m: float = 2.5  # speed ramps down linearly inside this distance of a stop
+    min_speed_m_s: float = 0.08  # creep speed so the last centimetres are covered
+    cusp_tolerance_m: float = 0.3  # how close to a direction change before switching
+    heading_gain: float = 1.5  # 1/s, turn-in-place on the goal heading
     progress_timeout_s: float = 20.0  # no 5 cm of progress for this long: fail
 
 
@@ -206,8 +215,10 @@ class PurePursuitTracker:
     def reset(self, path: BasePath) -> None:
         self._path = path
         self._segments = split_segments(path)
-        self._arc = [np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
-                     for p, _ in self._segments]
+        self._arc = [
+            np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+            for p, _ in self._segments
+        ]
         self._seg = 0
         self._progress = 0
         self._aligning = False
@@ -236,9 +247,14 @@ class PurePursuitTracker:
         if last and remaining <= 0.0:
             tol = self._path.goal_tolerance_m
             if dist_end > tol:
-                return TrackCommand(0.0, 0.0, failure=(
-                    f"stopped {dist_end:.2f} m from the goal ({end[0]:.2f}, {end[1]:.2f}); "
-                    f"tolerance {tol:.2f} m"))
+                return TrackCommand(
+                    0.0,
+                    0.0,
+                    failure=(
+                        f"stopped {dist_end:.2f} m from the goal ({end[0]:.2f}, {end[1]:.2f}); "
+                        f"tolerance {tol:.2f} m"
+                    ),
+                )
             self._aligning = True
             return self._align(pose)
         return self._pursue(pose, pts, reverse, remaining, last)
@@ -246,11 +262,14 @@ class PurePursuitTracker:
     # the rest
     def _limits(self) -> tuple[float, float]:
         assert self._path is not None
-        return (min(self._path.speed_limit_m_s, self.model.travel_speed_m_s),
-                self.model.turn_rate_rad_s)
+        return (
+            min(self._path.speed_limit_m_s, self.model.travel_speed_m_s),
+            self.model.turn_rate_rad_s,
+        )
 
-    def _pursue(self, pose: Pose2D, pts: np.ndarray, reverse: bool, remaining: float,
-                last: bool) -> TrackCommand:
+    def _pursue(
+        self, pose: Pose2D, pts: np.ndarray, reverse: bool, remaining: float, last: bool
+    ) -> TrackCommand:
         p = self.params
         v_max, w_max = self._limits()
         target = self._lookahead_point(pose, pts, last)
@@ -274,7 +293,7 @@ class PurePursuitTracker:
     def _lookahead_point(self, pose: Pose2D, pts: np.ndarray, last: bool) -> tuple[float, float]:
         L = self.params.lookahead_m
         d = np.hypot(pts[:, 0] - pose.x, pts[:, 1] - pose.y)
-        ahead = np.flatnonzero(d[self._progress:] >= L)
+        ahead = np.flatnonzero(d[self._progress :] >= L)
         if len(ahead):
             k = self._progress + int(ahead[0])
             return float(pts[k, 0]), float(pts[k, 1])
@@ -288,7 +307,7 @@ class PurePursuitTracker:
     def _update_progress(self, pose: Pose2D, pts: np.ndarray) -> None:
         """Nearest waypoint, searched forward only so a path that doubles back is not skipped."""
         lo = self._progress
-        window = pts[lo:lo + 50]
+        window = pts[lo : lo + 50]
         d = np.hypot(window[:, 0] - pose.x, window[:, 1] - pose.y)
         self._progress = lo + int(np.argmin(d))
 
@@ -323,14 +342,21 @@ class PurePursuitTracker:
             self._best_t = t_s
             return None
         if t_s - self._best_t > self.params.progress_timeout_s:
-            return (f"no progress towards waypoint for {self.params.progress_timeout_s:.0f} s "
-                    f"({dist:.2f} m away)")
+            return (
+                f"no progress towards waypoint for {self.params.progress_timeout_s:.0f} s "
+                f"({dist:.2f} m away)"
+            )
         return None
 
     # checkpoints
     def state_dict(self) -> dict[str, Any]:
-        return {"seg": self._seg, "progress": self._progress, "aligning": self._aligning,
-                "best_dist": self._best_dist, "best_t": self._best_t}
+        return {
+            "seg": self._seg,
+            "progress": self._progress,
+            "aligning": self._aligning,
+            "best_dist": self._best_dist,
+            "best_t": self._best_t,
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self._seg = int(state["seg"])
@@ -348,7 +374,7 @@ def split_segments(path: BasePath) -> list[tuple[np.ndarray, bool]]:
     start = 0
     for k in range(1, len(poses)):
         if rev[k] != rev[start]:
-            out.append((poses[start:k + 1, :2], bool(rev[start])))
+            out.append((poses[start : k + 1, :2], bool(rev[start])))
             start = k
     out.append((poses[start:, :2], bool(rev[start])))
     return out

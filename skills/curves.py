@@ -32,8 +32,11 @@ class Curves:
         ob, _, _ = ompl_modules()
         self.turning_radius_m = float(turning_radius_m)
         self.reverse_allowed = reverse_allowed
-        self.space = (ob.ReedsSheppStateSpace(self.turning_radius_m) if reverse_allowed  # type: ignore[attr-defined]
-                      else ob.DubinsStateSpace(self.turning_radius_m))  # type: ignore[attr-defined]
+        self.space = (
+            ob.ReedsSheppStateSpace(self.turning_radius_m)  # type: ignore[attr-defined]
+            if reverse_allowed
+            else ob.DubinsStateSpace(self.turning_radius_m)  # type: ignore[attr-defined]
+        )
         self._a = self.space.allocState()
         self._b = self.space.allocState()
         self._c = self.space.allocState()
@@ -67,8 +70,9 @@ class Curves:
 
     # -- sampling --------------------------------------------------------------------------
 
-    def sample(self, start: tuple[float, float, float], goal: tuple[float, float, float],
-               step_m: float) -> FloatArray:
+    def sample(
+        self, start: tuple[float, float, float], goal: tuple[float, float, float], step_m: float
+    ) -> FloatArray:
         """Poses (N, 3) along the curve every ``step_m`` or less, both ends included."""
         length = self.length(start, goal)
         n = max(1, math.ceil(length / step_m))
@@ -78,9 +82,9 @@ class Curves:
         out[0], out[-1] = start, goal
         return out
 
-    def sample_with_cusps(self, start: tuple[float, float, float],
-                          goal: tuple[float, float, float],
-                          step_m: float) -> tuple[FloatArray, NDArray[np.bool_]]:
+    def sample_with_cusps(
+        self, start: tuple[float, float, float], goal: tuple[float, float, float], step_m: float
+    ) -> tuple[FloatArray, NDArray[np.bool_]]:
         """``sample`` plus the exact cusp poses, and per pose whether it is reached in reverse."""
         length = self.length(start, goal)
         n = max(1, math.ceil(length / step_m))
@@ -88,8 +92,11 @@ class Curves:
         poses = np.array([self._at(t) for t in ts])
         poses[0], poses[-1] = start, goal
         rev = motion_reverse(poses)
-        extra_t = [self._cusp_between(ts[i - 1], ts[i + 1], bool(rev[i]))
-                   for i in range(1, n) if rev[i] != rev[i + 1]]
+        extra_t = [
+            self._cusp_between(ts[i - 1], ts[i + 1], bool(rev[i]))
+            for i in range(1, n)
+            if rev[i] != rev[i + 1]
+        ]
         if extra_t:
             ts = sorted(set(ts) | set(extra_t))
             poses = np.array([self._at(t) for t in ts])

@@ -25,7 +25,7 @@ from skills.regions import LocalRegion
 
 Reduce = Literal["max", "mean"]
 Fill = Literal["max", "min", "mean", "repose", "none"]
-Bounds = tuple[float, float, float, float]          # u_min, v_min, u_max, v_max in the frame
+Bounds = tuple[float, float, float, float]  # u_min, v_min, u_max, v_max in the frame
 IDENTITY = Pose2D(0.0, 0.0, 0.0)
 
 
@@ -42,10 +42,11 @@ def finite_points(points: ArrayLike | PointCloud) -> tuple[FloatArray, int]:
     if pts.size == 0:
         return np.zeros((0, 3)), upstream
     if pts.ndim != 2 or pts.shape[1] < 3:
-        raise PlanningError(f"a point cloud must be an (N, 3) array of x, y, z, "
-                            f"got shape {pts.shape}")
+        raise PlanningError(
+            f"a point cloud must be an (N, 3) array of x, y, z, got shape {pts.shape}"
+        )
     xyz = pts[:, :3]
-    if np.isfinite(xyz).all():      # the common case: one cheap pass, no copy
+    if np.isfinite(xyz).all():  # the common case: one cheap pass, no copy
         return xyz, upstream
     ok = np.isfinite(xyz).all(axis=1)
     return xyz[ok], upstream + int((~ok).sum())
@@ -56,20 +57,27 @@ class LocalHeightmap:
     """Heights (map z) on a grid in ``frame``; ``heights_m[iv, iu]`` is cell (iu, iv)."""
 
     frame: Pose2D
-    u0_m: float                     # frame coordinates of the outer corner of cell (0, 0)
+    u0_m: float  # frame coordinates of the outer corner of cell (0, 0)
     v0_m: float
     resolution_m: float
-    heights_m: FloatArray           # (nv, nu); NaN only where filling could not reach
-    counts: NDArray[np.int64]       # points per cell (0 = filled, not observed)
-    n_points: int                   # finite points binned into the grid
-    dropped_invalid: int            # non-finite points dropped
+    heights_m: FloatArray  # (nv, nu); NaN only where filling could not reach
+    counts: NDArray[np.int64]  # points per cell (0 = filled, not observed)
+    n_points: int  # finite points binned into the grid
+    dropped_invalid: int  # non-finite points dropped
 
     @staticmethod
-    def from_points(points_map: ArrayLike | PointCloud, region_or_bounds: LocalRegion | Bounds,
-                    resolution_m: float = 0.2, *, frame: Pose2D | None = None,
-                    reduce: Reduce = "max", fill: Fill = "max", margin_m: float = 0.0,
-                    fill_radius_m: float | None = None, repose_deg: float = 35.0
-                    ) -> LocalHeightmap:
+    def from_points(
+        points_map: ArrayLike | PointCloud,
+        region_or_bounds: LocalRegion | Bounds,
+        resolution_m: float = 0.2,
+        *,
+        frame: Pose2D | None = None,
+        reduce: Reduce = "max",
+        fill: Fill = "max",
+        margin_m: float = 0.0,
+        fill_radius_m: float | None = None,
+        repose_deg: float = 35.0,
+    ) -> LocalHeightmap:
         """Bin ``points_map`` (N, 3) over a region's bounding box (or explicit frame bounds).
 
         Holes are filled (``fill``) up to ``fill_radius_m`` from an observed cell (all of them
@@ -78,8 +86,9 @@ class LocalHeightmap:
         steepest a heap stands: the lowest the unseen soil can be (see ``fill_holes_repose``).
         """
         if not (math.isfinite(resolution_m) and resolution_m > 0):
-            raise PlanningError(f"heightmap resolution must be a positive number of metres, "
-                                f"got {resolution_m}")
+            raise PlanningError(
+                f"heightmap resolution must be a positive number of metres, got {resolution_m}"
+            )
         frame = frame or IDENTITY
         pts, dropped = finite_points(points_map)
         u_min, v_min, u_max, v_max = _bounds(region_or_bounds, frame, margin_m)
@@ -94,12 +103,21 @@ class LocalHeightmap:
         heights = heights.reshape(nv, nu)
         passes = None if fill_radius_m is None else math.floor(fill_radius_m / resolution_m)
         if fill == "repose":
-            heights = fill_holes_repose(heights, resolution_m, math.tan(math.radians(repose_deg)),
-                                        passes)
+            heights = fill_holes_repose(
+                heights, resolution_m, math.tan(math.radians(repose_deg)), passes
+            )
         elif fill != "none":
             heights = fill_holes(heights, fill, passes)
-        return LocalHeightmap(frame, u_min, v_min, resolution_m, heights,
-                              counts.reshape(nv, nu), int(inside.sum()), dropped)
+        return LocalHeightmap(
+            frame,
+            u_min,
+            v_min,
+            resolution_m,
+            heights,
+            counts.reshape(nv, nu),
+            int(inside.sum()),
+            dropped,
+        )
 
     # -- geometry of the grid ---------------------------------------------------------------
 
@@ -129,8 +147,9 @@ class LocalHeightmap:
         uu, vv = self.centres_frame()
         return self.frame.to_map(np.stack([uu, vv], axis=-1))
 
-    def index_of(self, points_map: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64],
-                                                        NDArray[np.bool_]]:
+    def index_of(
+        self, points_map: ArrayLike
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
         """Cell indices (iu, iv) of map points (N, 2+) and whether each falls in the grid."""
         local = self.frame.to_local(np.asarray(points_map, dtype=float)[..., :2])
         iu = np.floor((local[..., 0] - self.u0_m) / self.resolution_m).astype(np.int64)
@@ -180,13 +199,16 @@ def _bounds(region_or_bounds: LocalRegion | Bounds, frame: Pose2D, margin_m: flo
     else:
         b = tuple(float(v) for v in region_or_bounds)  # type: ignore[assignment]
         if len(b) != 4 or not all(math.isfinite(v) for v in b) or b[2] <= b[0] or b[3] <= b[1]:
-            raise PlanningError(f"heightmap bounds must be finite (u_min, v_min, u_max, v_max) "
-                                f"with max > min, got {region_or_bounds!r}")
+            raise PlanningError(
+                f"heightmap bounds must be finite (u_min, v_min, u_max, v_max) "
+                f"with max > min, got {region_or_bounds!r}"
+            )
     return (b[0] - margin_m, b[1] - margin_m, b[2] + margin_m, b[3] + margin_m)
 
 
-def _reduce(flat: NDArray[np.int64], z: FloatArray, n_cells: int, reduce: Reduce
-            ) -> tuple[FloatArray, NDArray[np.int64]]:
+def _reduce(
+    flat: NDArray[np.int64], z: FloatArray, n_cells: int, reduce: Reduce
+) -> tuple[FloatArray, NDArray[np.int64]]:
     counts = np.bincount(flat, minlength=n_cells).astype(np.int64)
     if reduce == "mean":
         sums = np.bincount(flat, weights=z, minlength=n_cells)
@@ -209,8 +231,9 @@ def fill_holes_max(heights: FloatArray, max_passes: int | None = None) -> FloatA
     return fill_holes(heights, "max", max_passes)
 
 
-def fill_holes(heights: FloatArray, how: Literal["max", "min", "mean"] = "max",
-               max_passes: int | None = None) -> FloatArray:
+def fill_holes(
+    heights: FloatArray, how: Literal["max", "min", "mean"] = "max", max_passes: int | None = None
+) -> FloatArray:
     """Fill NaN cells from their filled 8 neighbours (highest, lowest or mean), pass by pass."""
     h = heights.copy()
     missing = ~np.isfinite(h)
@@ -221,8 +244,14 @@ def fill_holes(heights: FloatArray, how: Literal["max", "min", "mean"] = "max",
             break
         known = ~missing
         padded = np.pad(np.where(missing, np.nan, h), 1, constant_values=np.nan)
-        stack = np.stack([padded[dv:dv + nv, du:du + nu] for dv in (0, 1, 2) for du in (0, 1, 2)
-                          if dv != 1 or du != 1])
+        stack = np.stack(
+            [
+                padded[dv : dv + nv, du : du + nu]
+                for dv in (0, 1, 2)
+                for du in (0, 1, 2)
+                if dv != 1 or du != 1
+            ]
+        )
         seen = np.isfinite(stack)
         grow = missing & seen.any(axis=0)
         if how == "max":
@@ -237,8 +266,9 @@ def fill_holes(heights: FloatArray, how: Literal["max", "min", "mean"] = "max",
     return h
 
 
-def fill_holes_repose(heights: FloatArray, resolution_m: float, tan_repose: float,
-                      max_passes: int | None = None) -> FloatArray:
+def fill_holes_repose(
+    heights: FloatArray, resolution_m: float, tan_repose: float, max_passes: int | None = None
+) -> FloatArray:
     """Fill NaN cells with the highest cone ``h_seen - tan_repose * distance`` over seen cells.
 
     Soil cannot stand steeper than its angle of repose, so a heap's shadow (what the LiDAR does
@@ -252,14 +282,18 @@ def fill_holes_repose(heights: FloatArray, resolution_m: float, tan_repose: floa
     nv, nu = h.shape
     passes = max_passes if max_passes is not None else sum(h.shape)
     cur = np.where(seen, h, -np.inf)
-    steps = [(dv, du, tan_repose * resolution_m * math.hypot(dv - 1, du - 1))
-             for dv in (0, 1, 2) for du in (0, 1, 2) if dv != 1 or du != 1]
+    steps = [
+        (dv, du, tan_repose * resolution_m * math.hypot(dv - 1, du - 1))
+        for dv in (0, 1, 2)
+        for du in (0, 1, 2)
+        if dv != 1 or du != 1
+    ]
     reached = seen.copy()
     for _ in range(passes):
         padded = np.pad(cur, 1, constant_values=-np.inf)
         best = cur.copy()
         for dv, du, drop in steps:
-            np.maximum(best, padded[dv:dv + nv, du:du + nu] - drop, out=best)
+            np.maximum(best, padded[dv : dv + nv, du : du + nu] - drop, out=best)
         best[seen] = h[seen]
         grew = np.isfinite(best) & ~reached
         changed = (best > cur + 1e-12).any()

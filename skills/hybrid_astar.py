@@ -53,23 +53,34 @@ class PlannedPath:
 class _Primitives:
     """Per heading bin: end offsets, sample offsets and footprint disk offsets of each primitive."""
 
-    end_dx: list[list[float]]        # [bin][prim]
+    end_dx: list[list[float]]  # [bin][prim]
     end_dy: list[list[float]]
-    dbin: list[int]                   # [prim] heading change in bins
-    reverse: list[bool]               # [prim]
-    cost: list[float]                 # [prim] base cost (length, reverse penalty, steering)
-    samples: FloatArray               # (bins, P, S, 3): x, y offsets and absolute heading
-    disks: FloatArray                 # (bins, P, S*K, 2)
+    dbin: list[int]  # [prim] heading change in bins
+    reverse: list[bool]  # [prim]
+    cost: list[float]  # [prim] base cost (length, reverse penalty, steering)
+    samples: FloatArray  # (bins, P, S, 3): x, y offsets and absolute heading
+    disks: FloatArray  # (bins, P, S*K, 2)
     length_m: float
 
 
-def hybrid_astar(start: Pose2D, goal: Pose2D, grid: OccupancyGrid, *, turning_radius_m: float,
-                 reverse_allowed: bool = True, heading_bins: int = 72,
-                 step_m: float | None = None, reverse_penalty: float = 1.3,
-                 switch_penalty_m: float = 3.0, steer_penalty: float = 1.05,
-                 xy_cell_m: float | None = None, heuristic_cell_m: float = 0.5,
-                 analytic_every: int = 8, max_expansions: int = 60_000,
-                 time_budget_s: float = 3.0) -> PlannedPath:
+def hybrid_astar(
+    start: Pose2D,
+    goal: Pose2D,
+    grid: OccupancyGrid,
+    *,
+    turning_radius_m: float,
+    reverse_allowed: bool = True,
+    heading_bins: int = 72,
+    step_m: float | None = None,
+    reverse_penalty: float = 1.3,
+    switch_penalty_m: float = 3.0,
+    steer_penalty: float = 1.05,
+    xy_cell_m: float | None = None,
+    heuristic_cell_m: float = 0.5,
+    analytic_every: int = 8,
+    max_expansions: int = 60_000,
+    time_budget_s: float = 3.0,
+) -> PlannedPath:
     """Plan a collision-free path for the grid's footprint from ``start`` to ``goal``.
 
     Raises ``PlanningError`` saying why when there is none: start or goal in collision or off the
@@ -80,12 +91,22 @@ def hybrid_astar(start: Pose2D, goal: Pose2D, grid: OccupancyGrid, *, turning_ra
     _check_arguments(grid, turning_radius_m, heading_bins)
     _check_endpoints(start, goal, grid)
     with Curves(turning_radius_m, reverse_allowed) as curves:
-        search = _Search(start, goal, grid, curves, turning_radius_m=turning_radius_m,
-                         reverse_allowed=reverse_allowed, heading_bins=heading_bins,
-                         step_m=step_m, reverse_penalty=reverse_penalty,
-                         switch_penalty_m=switch_penalty_m, steer_penalty=steer_penalty,
-                         xy_cell_m=xy_cell_m, heuristic_cell_m=heuristic_cell_m,
-                         analytic_every=analytic_every)
+        search = _Search(
+            start,
+            goal,
+            grid,
+            curves,
+            turning_radius_m=turning_radius_m,
+            reverse_allowed=reverse_allowed,
+            heading_bins=heading_bins,
+            step_m=step_m,
+            reverse_penalty=reverse_penalty,
+            switch_penalty_m=switch_penalty_m,
+            steer_penalty=steer_penalty,
+            xy_cell_m=xy_cell_m,
+            heuristic_cell_m=heuristic_cell_m,
+            analytic_every=analytic_every,
+        )
         poses, reverse, expansions = search.run(max_expansions, t0 + time_budget_s, time_budget_s)
     length = float(np.hypot(*np.diff(poses[:, :2], axis=0).T).sum()) if len(poses) > 1 else 0.0
     return PlannedPath(poses, reverse, length, expansions, time.perf_counter() - t0)
@@ -93,11 +114,15 @@ def hybrid_astar(start: Pose2D, goal: Pose2D, grid: OccupancyGrid, *, turning_ra
 
 def _check_arguments(grid: OccupancyGrid, turning_radius_m: float, heading_bins: int) -> None:
     if grid.footprint is None:
-        raise InputError("the occupancy grid has no footprint: build it with footprint=",
-                         field="grid.footprint", valid="(length_m, width_m) of the tracks")
+        raise InputError(
+            "the occupancy grid has no footprint: build it with footprint=",
+            field="grid.footprint",
+            valid="(length_m, width_m) of the tracks",
+        )
     if not turning_radius_m > 0.0:
-        raise InputError(f"turning radius {turning_radius_m} m", field="turning_radius_m",
-                         valid="> 0")
+        raise InputError(
+            f"turning radius {turning_radius_m} m", field="turning_radius_m", valid="> 0"
+        )
     if heading_bins < 8:
         raise InputError(f"{heading_bins} heading bins", field="heading_bins", valid=">= 8")
 
@@ -114,21 +139,38 @@ def _check_endpoints(start: Pose2D, goal: Pose2D, grid: OccupancyGrid) -> None:
             fp = grid.footprint
             assert fp is not None
             x0, y0, x1, y1 = grid.bounds
-            where = ("outside the grid" if not (x0 <= p.x < x1 and y0 <= p.y < y1)
-                     else "too close to the grid border or to an obstacle")
+            where = (
+                "outside the grid"
+                if not (x0 <= p.x < x1 and y0 <= p.y < y1)
+                else "too close to the grid border or to an obstacle"
+            )
             raise PlanningError(
                 f"{name} pose {_fmt(p)} is occupied: the {fp.length_m:g} x {fp.width_m:g} m "
-                f"footprint is {where} (grid x {x0:g}..{x1:g}, y {y0:g}..{y1:g} m)")
+                f"footprint is {where} (grid x {x0:g}..{x1:g}, y {y0:g}..{y1:g} m)"
+            )
 
 
 class _Search:
     """One Hybrid A* search; ``run`` returns (poses, reverse flags, expansions)."""
 
-    def __init__(self, start: Pose2D, goal: Pose2D, grid: OccupancyGrid, curves: Curves, *,
-                 turning_radius_m: float, reverse_allowed: bool, heading_bins: int,
-                 step_m: float | None, reverse_penalty: float, switch_penalty_m: float,
-                 steer_penalty: float, xy_cell_m: float | None, heuristic_cell_m: float,
-                 analytic_every: int) -> None:
+    def __init__(
+        self,
+        start: Pose2D,
+        goal: Pose2D,
+        grid: OccupancyGrid,
+        curves: Curves,
+        *,
+        turning_radius_m: float,
+        reverse_allowed: bool,
+        heading_bins: int,
+        step_m: float | None,
+        reverse_penalty: float,
+        switch_penalty_m: float,
+        steer_penalty: float,
+        xy_cell_m: float | None,
+        heuristic_cell_m: float,
+        analytic_every: int,
+    ) -> None:
         self.start, self.goal, self.grid, self.curves = start, goal, grid, curves
         self.bins = heading_bins
         self.dtheta = 2.0 * math.pi / heading_bins
@@ -136,8 +178,16 @@ class _Search:
         self.analytic_every = max(1, analytic_every)
         self.near_m = 3.0 * turning_radius_m  # close to the goal, shoot at every expansion
         self.check_step_m = grid.resolution_m / 2.0
-        self.prims = _primitives(turning_radius_m, heading_bins, start.heading_rad, step_m,
-                                 reverse_allowed, reverse_penalty, steer_penalty, grid)
+        self.prims = _primitives(
+            turning_radius_m,
+            heading_bins,
+            start.heading_rad,
+            step_m,
+            reverse_allowed,
+            reverse_penalty,
+            steer_penalty,
+            grid,
+        )
         self.xy_cell_m = xy_cell_m or max(grid.resolution_m, self.prims.length_m / 2.0)
         self.h2d = _Heuristic2D(grid, goal, heuristic_cell_m)
         self.lookup = _PaddedLookup(grid, self.prims)
@@ -156,14 +206,16 @@ class _Search:
         flat = self.h2d.at(x, y)
         return max(rs, flat), rs, flat
 
-    def run(self, max_expansions: int, deadline: float,
-            budget_s: float) -> tuple[FloatArray, NDArray[np.bool_], int]:
+    def run(
+        self, max_expansions: int, deadline: float, budget_s: float
+    ) -> tuple[FloatArray, NDArray[np.bool_], int]:
         s = self.start
         if self.h2d.at(s.x, s.y) == math.inf:
             raise PlanningError(
                 f"no path: no corridor wide enough for the footprint joins start {_fmt(s)} to "
                 f"goal {_fmt(self.goal)} (the 2-D obstacle search reaches no free cell between "
-                "them)")
+                "them)"
+            )
         shot = self._analytic(s.x, s.y, s.heading_rad)
         if shot is not None:
             return self._finish([], shot, 0)
@@ -188,16 +240,19 @@ class _Search:
                 shot = self._try_analytic(x, y, k)
                 if shot is not None:
                     chain = _chain(nid, parents)
-                    return self._finish([(xs[i], ys[i], ks[i], prims_used[i]) for i in chain],
-                                        shot, expansions)
+                    return self._finish(
+                        [(xs[i], ys[i], ks[i], prims_used[i]) for i in chain], shot, expansions
+                    )
             if expansions >= max_expansions:
                 raise PlanningError(
                     f"no path found within the expansion limit ({max_expansions} expansions, "
-                    f"{len(closed)} poses closed); raise max_expansions or check the target")
+                    f"{len(closed)} poses closed); raise max_expansions or check the target"
+                )
             if expansions % 256 == 0 and time.perf_counter() > deadline:
                 raise PlanningError(
                     f"no path found within the time budget of {budget_s:g} s "
-                    f"({expansions} expansions); raise time_budget_s or check the target")
+                    f"({expansions} expansions); raise time_budget_s or check the target"
+                )
             free = self.lookup.free(x, y, k)
             dx, dy = P.end_dx[k], P.end_dy[k]
             rev_here = revs[nid]
@@ -230,7 +285,8 @@ class _Search:
         raise PlanningError(
             f"no path: search exhausted after {expansions} expansions (every pose reachable "
             f"from start {_fmt(s)} with turning radius {self.curves.turning_radius_m:g} m was "
-            f"tried; goal {_fmt(self.goal)} cannot be reached)")
+            f"tried; goal {_fmt(self.goal)} cannot be reached)"
+        )
 
     # -- analytic expansion ----------------------------------------------------------------
 
@@ -255,8 +311,9 @@ class _Search:
 
     # -- result ----------------------------------------------------------------------------
 
-    def _finish(self, chain: list[tuple[float, float, int, int]], shot: FloatArray,
-                expansions: int) -> tuple[FloatArray, NDArray[np.bool_], int]:
+    def _finish(
+        self, chain: list[tuple[float, float, int, int]], shot: FloatArray, expansions: int
+    ) -> tuple[FloatArray, NDArray[np.bool_], int]:
         parts: list[FloatArray] = [np.array([[self.start.x, self.start.y, self.start.heading_rad]])]
         flags: list[NDArray[np.bool_]] = [np.zeros(1, dtype=bool)]
         for (px, py, pk, _), (_, _, _, prim) in itertools.pairwise(chain):
@@ -266,8 +323,9 @@ class _Search:
             parts.append(smp)
             flags.append(np.full(len(smp), self.prims.reverse[prim]))
         tail_start = parts[-1][-1]
-        poses, rev = self.curves.sample_with_cusps(tuple(tail_start), tuple(shot[-1]),
-                                                   self.check_step_m)
+        poses, rev = self.curves.sample_with_cusps(
+            tuple(tail_start), tuple(shot[-1]), self.check_step_m
+        )
         parts.append(poses[1:])
         flags.append(rev[1:])
         out = np.concatenate(parts)
@@ -288,9 +346,17 @@ def _chain(nid: int, parents: list[int]) -> list[int]:
 
 # -- primitives -----------------------------------------------------------------------------
 
-def _primitives(radius_m: float, bins: int, heading0: float, step_m: float | None,
-                reverse_allowed: bool, reverse_penalty: float, steer_penalty: float,
-                grid: OccupancyGrid) -> _Primitives:
+
+def _primitives(
+    radius_m: float,
+    bins: int,
+    heading0: float,
+    step_m: float | None,
+    reverse_allowed: bool,
+    reverse_penalty: float,
+    steer_penalty: float,
+    grid: OccupancyGrid,
+) -> _Primitives:
     dtheta = 2.0 * math.pi / bins
     step = step_m if step_m is not None else max(1.0, 4.0 * grid.resolution_m)
     m = max(1, round(step / (radius_m * dtheta)))
@@ -320,12 +386,18 @@ def _primitives(radius_m: float, bins: int, heading0: float, step_m: float | Non
     disks = disks.reshape(bins, len(specs), n_samples * len(off), 2)
     end = samples[:, :, -1, :2]
     return _Primitives(
-        end_dx=end[..., 0].tolist(), end_dy=end[..., 1].tolist(),
+        end_dx=end[..., 0].tolist(),
+        end_dy=end[..., 1].tolist(),
         dbin=[(turn * m * int(d)) % bins for d, turn in specs],
         reverse=[d < 0 for d, _ in specs],
-        cost=[length * (reverse_penalty if d < 0 else 1.0) * (steer_penalty if turn else 1.0)
-              for d, turn in specs],
-        samples=samples, disks=disks, length_m=length)
+        cost=[
+            length * (reverse_penalty if d < 0 else 1.0) * (steer_penalty if turn else 1.0)
+            for d, turn in specs
+        ],
+        samples=samples,
+        disks=disks,
+        length_m=length,
+    )
 
 
 class _PaddedLookup:
@@ -350,6 +422,7 @@ class _PaddedLookup:
 
 
 # -- the obstacle-aware 2-D heuristic -----------------------------------------------------------
+
 
 class _Heuristic2D:
     """Dijkstra distances from the goal over coarse cells where the base could stand.
@@ -396,15 +469,16 @@ def _grid_dijkstra(free: NDArray[np.bool_], source: tuple[int, int], cell_m: flo
     rows, cols, weights = [], [], []
     for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
         c_lo, c_hi = max(0, -dc), nx - max(0, dc)
-        a = ids[0:ny - dr, c_lo:c_hi]
-        b = ids[dr:ny, c_lo + dc:c_hi + dc]
+        a = ids[0 : ny - dr, c_lo:c_hi]
+        b = ids[dr:ny, c_lo + dc : c_hi + dc]
         both = (a >= 0) & (b >= 0)
         rows.append(a[both])
         cols.append(b[both])
         weights.append(np.full(int(both.sum()), cell_m * math.hypot(dr, dc)))
     n = int(free.sum())
-    graph = csr_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
-                       shape=(n, n))
+    graph = csr_matrix(
+        (np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    )
     dist = dijkstra(graph, directed=False, indices=int(ids[r, c]))
     out[free] = dist
     return out

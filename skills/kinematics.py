@@ -208,8 +208,9 @@ def joint_names() -> tuple[str, ...]:
     return JOINTS
 
 
-def ready_pose(model: MachineModel, clearance_z_m: float
-               ) -> tuple[float, float, float, float] | None:
+def ready_pose(
+    model: MachineModel, clearance_z_m: float
+) -> tuple[float, float, float, float] | None:
     """Joints with the bucket curled level at the near edge of the band, ``clearance_z_m`` above
     the ground the machine stands on (over a pile's top, so the first approach starts above the
     material); None when no height near it is reachable."""

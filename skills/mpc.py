@@ -49,10 +49,10 @@ class MPCWeights:
     along: float = 4.0
     lateral: float = 30.0
     heading: float = 15.0
-    terminal: float = 4.0          # multiplies the state weights at the last step
-    speed: float = 0.2             # on dv, the deviation from the reference speed
-    turn: float = 0.5              # on dw
-    accel: float = 2.0             # on successive speed changes (and from the last command)
+    terminal: float = 4.0  # multiplies the state weights at the last step
+    speed: float = 0.2  # on dv, the deviation from the reference speed
+    turn: float = 0.5  # on dw
+    accel: float = 2.0  # on successive speed changes (and from the last command)
     turn_accel: float = 1.0
 
 
@@ -65,19 +65,32 @@ def as_limits(model_or_limits: MachineModel | MPCLimits) -> MPCLimits:
 class UnicycleMPC:
     """A linear time-varying MPC for a unicycle base, built once and re-solved per step."""
 
-    def __init__(self, model_or_limits: MachineModel | MPCLimits, horizon: int = 20,
-                 dt_s: float = 0.1, weights: MPCWeights | None = None,
-                 solver_options: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        model_or_limits: MachineModel | MPCLimits,
+        horizon: int = 20,
+        dt_s: float = 0.1,
+        weights: MPCWeights | None = None,
+        solver_options: dict[str, Any] | None = None,
+    ) -> None:
         import cvxpy as cp
 
         if horizon < 2 or not dt_s > 0.0:
-            raise InputError(f"horizon {horizon}, dt {dt_s} s", field="horizon",
-                             valid="horizon >= 2 and dt_s > 0")
+            raise InputError(
+                f"horizon {horizon}, dt {dt_s} s",
+                field="horizon",
+                valid="horizon >= 2 and dt_s > 0",
+            )
         self.limits = as_limits(model_or_limits)
         self.horizon, self.dt_s = horizon, dt_s
         self.weights = weights or MPCWeights()
-        self.solver_options = {"eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 4000,
-                               "polishing": False, **(solver_options or {})}
+        self.solver_options = {
+            "eps_abs": 1e-4,
+            "eps_rel": 1e-4,
+            "max_iter": 4000,
+            "polishing": False,
+            **(solver_options or {}),
+        }
         self._cp = cp
         self._build(cp)
         self._warm_up()
@@ -93,22 +106,32 @@ class UnicycleMPC:
         e1, e2, e3 = cp.Variable(H + 1), cp.Variable(H + 1), cp.Variable(H + 1)
         dv, dw = cp.Variable(H), cp.Variable(H)
         v, om = self.p_vr + dv, self.p_wr + dw
-        cons = [e1[0] == self.p_e0[0], e2[0] == self.p_e0[1], e3[0] == self.p_e0[2],
-                e1[1:] == e1[:-1] + dt * cp.multiply(self.p_wr, e2[:-1]) + dt * dv,
-                e2[1:] == e2[:-1] - dt * cp.multiply(self.p_wr, e1[:-1])
-                + dt * cp.multiply(self.p_vr, e3[:-1]),
-                e3[1:] == e3[:-1] + dt * dw,
-                v >= self.p_vlo, v <= self.p_vhi,
-                om >= -lim.omega_max_rad_s, om <= lim.omega_max_rad_s]
+        cons = [
+            e1[0] == self.p_e0[0],
+            e2[0] == self.p_e0[1],
+            e3[0] == self.p_e0[2],
+            e1[1:] == e1[:-1] + dt * cp.multiply(self.p_wr, e2[:-1]) + dt * dv,
+            e2[1:]
+            == e2[:-1]
+            - dt * cp.multiply(self.p_wr, e1[:-1])
+            + dt * cp.multiply(self.p_vr, e3[:-1]),
+            e3[1:] == e3[:-1] + dt * dw,
+            v >= self.p_vlo,
+            v <= self.p_vhi,
+            om >= -lim.omega_max_rad_s,
+            om <= lim.omega_max_rad_s,
+        ]
         stage = np.ones(H)
         stage[-1] = w.terminal
-        cost = (w.along * cp.sum(cp.multiply(stage, cp.square(e1[1:])))
-                + w.lateral * cp.sum(cp.multiply(stage, cp.square(e2[1:])))
-                + w.heading * cp.sum(cp.multiply(stage, cp.square(e3[1:])))
-                + w.speed * cp.sum_squares(dv) + w.turn * cp.sum_squares(dw)
-                + w.accel * (cp.sum_squares(cp.diff(v)) + cp.square(v[0] - self.p_uprev[0]))
-                + w.turn_accel * (cp.sum_squares(cp.diff(om))
-                                  + cp.square(om[0] - self.p_uprev[1])))
+        cost = (
+            w.along * cp.sum(cp.multiply(stage, cp.square(e1[1:])))
+            + w.lateral * cp.sum(cp.multiply(stage, cp.square(e2[1:])))
+            + w.heading * cp.sum(cp.multiply(stage, cp.square(e3[1:])))
+            + w.speed * cp.sum_squares(dv)
+            + w.turn * cp.sum_squares(dw)
+            + w.accel * (cp.sum_squares(cp.diff(v)) + cp.square(v[0] - self.p_uprev[0]))
+            + w.turn_accel * (cp.sum_squares(cp.diff(om)) + cp.square(om[0] - self.p_uprev[1]))
+        )
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         if not self.problem.is_dpp():
             raise AssertionError("the MPC problem must be DPP so steps only change data")
@@ -119,9 +142,14 @@ class UnicycleMPC:
         still = np.zeros((self.horizon + 1, 3))
         self.solve((0.0, 0.0, 0.0), still)
 
-    def solve(self, state: Pose2D | ArrayLike, reference: ArrayLike, *,
-              v_bounds: tuple[ArrayLike, ArrayLike] | None = None,
-              u_prev: tuple[float, float] = (0.0, 0.0)) -> tuple[float, float, dict[str, Any]]:
+    def solve(
+        self,
+        state: Pose2D | ArrayLike,
+        reference: ArrayLike,
+        *,
+        v_bounds: tuple[ArrayLike, ArrayLike] | None = None,
+        u_prev: tuple[float, float] = (0.0, 0.0),
+    ) -> tuple[float, float, dict[str, Any]]:
         """Command (v, omega) that tracks ``reference`` (H+1, 3) poses spaced ``dt_s`` apart.
 
         Reference speeds come from the poses (signed: negative along a reverse stretch).
@@ -130,8 +158,11 @@ class UnicycleMPC:
         """
         ref = np.asarray(reference, dtype=float)
         if ref.shape != (self.horizon + 1, 3):
-            raise InputError(f"reference has shape {ref.shape}", field="reference",
-                             valid=f"({self.horizon + 1}, 3) poses")
+            raise InputError(
+                f"reference has shape {ref.shape}",
+                field="reference",
+                valid=f"({self.horizon + 1}, 3) poses",
+            )
         x, y, h = _pose_tuple(state)
         vr, wr = reference_speeds(ref, self.dt_s)
         lo, hi = v_bounds if v_bounds is not None else self.default_bounds(vr)
@@ -150,13 +181,18 @@ class UnicycleMPC:
             status = f"solver error: {exc}"
         solve_s = time.perf_counter() - t0
         ok = status in ("optimal", "optimal_inaccurate") and self._v.value is not None
-        info: dict[str, Any] = {"status": status, "ok": ok, "solve_s": solve_s,
-                                "error": self.p_e0.value.copy()}
+        info: dict[str, Any] = {
+            "status": status,
+            "ok": ok,
+            "solve_s": solve_s,
+            "error": self.p_e0.value.copy(),
+        }
         if not ok:
             return 0.0, 0.0, info
         v = float(np.clip(self._v.value[0], -self.limits.v_max_m_s, self.limits.v_max_m_s))
-        om = float(np.clip(self._om.value[0], -self.limits.omega_max_rad_s,
-                           self.limits.omega_max_rad_s))
+        om = float(
+            np.clip(self._om.value[0], -self.limits.omega_max_rad_s, self.limits.omega_max_rad_s)
+        )
         info["cost"] = float(self.problem.value)
         info["iterations"] = getattr(self.problem.solver_stats, "num_iters", None)
         return v, om, info
@@ -185,15 +221,16 @@ def _pose_tuple(state: Pose2D | ArrayLike) -> tuple[float, float, float]:
 
 # -- the base path tracker -------------------------------------------------------------------
 
+
 @dataclass(frozen=True, eq=False)
 class _Segment:
     """A stretch of a path driven in one direction, between cusps."""
 
-    poses: FloatArray                 # (n, 3), headings unwrapped along the stretch
-    s_m: FloatArray                   # (n,) arc length from the stretch's start
+    poses: FloatArray  # (n, 3), headings unwrapped along the stretch
+    s_m: FloatArray  # (n,) arc length from the stretch's start
     reverse: bool
-    v_cap_m_s: FloatArray             # (n,) speed allowed by the turn-rate limit
-    offset_m: float                   # arc length of the path before this stretch
+    v_cap_m_s: FloatArray  # (n,) speed allowed by the turn-rate limit
+    offset_m: float  # arc length of the path before this stretch
 
     @property
     def length_m(self) -> float:
@@ -208,8 +245,9 @@ class _Segment:
         q = np.clip(np.asarray(s, dtype=float), 0.0, self.length_m)
         return np.stack([np.interp(q, self.s_m, self.poses[:, i]) for i in range(3)], axis=-1)
 
-    def project(self, x: float, y: float, s_hint: float,
-                behind_m: float = 1.0, ahead_m: float = 4.0) -> tuple[float, float]:
+    def project(
+        self, x: float, y: float, s_hint: float, behind_m: float = 1.0, ahead_m: float = 4.0
+    ) -> tuple[float, float]:
         """(arc length, distance) of the closest point near ``s_hint`` on the stretch."""
         lo = max(0, int(np.searchsorted(self.s_m, s_hint - behind_m)) - 1)
         hi = min(len(self.s_m), int(np.searchsorted(self.s_m, s_hint + ahead_m)) + 2)
@@ -234,7 +272,7 @@ def split_at_cusps(path: Any, omega_max_rad_s: float) -> list[_Segment]:
     cuts = sorted(set(cuts))
     out, offset = [], 0.0
     for a, b in itertools.pairwise(cuts):
-        p = poses[a:b + 1].copy()
+        p = poses[a : b + 1].copy()
         p[:, 2] = np.unwrap(p[:, 2])
         ds = np.hypot(*np.diff(p[:, :2], axis=0).T)
         s = np.concatenate([[0.0], np.cumsum(ds)])
@@ -261,12 +299,21 @@ class MPCTracker:
     for ``stall_timeout_s``, or when the solver fails three steps in a row.
     """
 
-    def __init__(self, model_or_limits: MachineModel | MPCLimits, *, horizon: int = 20,
-                 dt_s: float = 0.1, weights: MPCWeights | None = None,
-                 decel_m_s2: float = 0.15, creep_m_s: float = 0.04,
-                 max_cross_track_m: float = 1.5, max_heading_error_rad: float = math.radians(60),
-                 stall_timeout_s: float = 10.0, cusp_tolerance_m: float = 0.3,
-                 stop_speed_m_s: float = 0.03) -> None:
+    def __init__(
+        self,
+        model_or_limits: MachineModel | MPCLimits,
+        *,
+        horizon: int = 20,
+        dt_s: float = 0.1,
+        weights: MPCWeights | None = None,
+        decel_m_s2: float = 0.15,
+        creep_m_s: float = 0.04,
+        max_cross_track_m: float = 1.5,
+        max_heading_error_rad: float = math.radians(60),
+        stall_timeout_s: float = 10.0,
+        cusp_tolerance_m: float = 0.3,
+        stop_speed_m_s: float = 0.03,
+    ) -> None:
         self.mpc = UnicycleMPC(model_or_limits, horizon, dt_s, weights)
         self.limits = self.mpc.limits
         self.dt_s = dt_s
@@ -314,8 +361,9 @@ class MPCTracker:
         if not info["ok"]:
             self.solver_failures += 1
             if self.solver_failures >= 3:
-                return TrackCommand(0.0, 0.0, failure=f"MPC solver failed 3 steps in a row "
-                                                      f"({info['status']})")
+                return TrackCommand(
+                    0.0, 0.0, failure=f"MPC solver failed 3 steps in a row ({info['status']})"
+                )
             return TrackCommand(0.0, 0.0)
         self.solver_failures = 0
         return TrackCommand(v, om)
@@ -328,8 +376,11 @@ class MPCTracker:
         while self.index < len(self.segments) - 1:
             end = seg.end
             near = math.hypot(pose.x - end[0], pose.y - end[1]) <= self.cusp_tolerance_m
-            if not (near and abs(v_m_s) <= self.stop_speed_m_s * 2.0
-                    and self.s_m >= seg.length_m - self.cusp_tolerance_m):
+            if not (
+                near
+                and abs(v_m_s) <= self.stop_speed_m_s * 2.0
+                and self.s_m >= seg.length_m - self.cusp_tolerance_m
+            ):
                 break
             self.index += 1
             self.s_m = 0.0
@@ -342,21 +393,31 @@ class MPCTracker:
         goal = seg.end
         dist = math.hypot(pose.x - goal[0], pose.y - goal[1])
         dh = abs(wrap_angle(pose.heading_rad - float(goal[2])))
-        return (dist <= self.path.goal_tolerance_m and dh <= self.path.goal_tolerance_rad
-                and abs(v_m_s) <= self.stop_speed_m_s)
+        return (
+            dist <= self.path.goal_tolerance_m
+            and dh <= self.path.goal_tolerance_rad
+            and abs(v_m_s) <= self.stop_speed_m_s
+        )
 
-    def _failure(self, cross: float, heading_err: float, pose: Pose2D, seg: _Segment,
-                 t_s: float) -> str | None:
+    def _failure(
+        self, cross: float, heading_err: float, pose: Pose2D, seg: _Segment, t_s: float
+    ) -> str | None:
         where = f"at {seg.offset_m + self.s_m:.1f} of {self.total_m:.1f} m"
         if cross > self.max_cross_track_m:
-            return (f"tracking error {cross:.2f} m exceeds {self.max_cross_track_m:g} m {where}")
+            return f"tracking error {cross:.2f} m exceeds {self.max_cross_track_m:g} m {where}"
         if abs(heading_err) > self.max_heading_error_rad:
-            return (f"heading error {math.degrees(heading_err):.0f} deg exceeds "
-                    f"{math.degrees(self.max_heading_error_rad):.0f} deg {where}")
+            return (
+                f"heading error {math.degrees(heading_err):.0f} deg exceeds "
+                f"{math.degrees(self.max_heading_error_rad):.0f} deg {where}"
+            )
         goal = self.segments[-1].end
-        remaining = (self.total_m - seg.offset_m - self.s_m
-                     + math.hypot(pose.x - goal[0], pose.y - goal[1]) * (seg is self.segments[-1])
-                     + abs(wrap_angle(pose.heading_rad - float(goal[2]))))
+        remaining = (
+            self.total_m
+            - seg.offset_m
+            - self.s_m
+            + math.hypot(pose.x - goal[0], pose.y - goal[1]) * (seg is self.segments[-1])
+            + abs(wrap_angle(pose.heading_rad - float(goal[2])))
+        )
         if self.t_best is None or remaining < self.best_remaining - 0.02:
             self.best_remaining, self.t_best = remaining, t_s
         elif t_s - self.t_best > self.stall_timeout_s:

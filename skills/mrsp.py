@@ -39,10 +39,11 @@ ATTACK_PITCH_RAD = math.radians(-100.0)
 DRAG_PITCH_RAD = math.radians(-120.0)
 CURLED_PITCH_RAD = -math.pi
 MAX_TILT_RAD = math.radians(30.0)
-MAX_CUT_DEPTH_BUCKETS = 0.6      # teeth at most this many bucket lengths below the surface
+MAX_CUT_DEPTH_BUCKETS = 0.6  # teeth at most this many bucket lengths below the surface
 
 
 # -- frames --------------------------------------------------------------------------------------
+
 
 def _tilt_matrix(base: BasePose) -> FloatArray:
     """Ry(pitch) Rx(roll): base_link vectors to level-frame vectors (REP-103 roll/pitch/yaw)."""
@@ -89,6 +90,7 @@ def swing_elevation_rad(base: BasePose, swing_rad: ArrayLike) -> FloatArray:
 
 # -- region state and attack point ---------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class RegionState:
     """Heights of the material in a sub-task region (paper 4.1.4's h and a)."""
@@ -98,11 +100,12 @@ class RegionState:
     n_points: int
     dropped_invalid: int
     highest_xy_map: tuple[float, float] = (math.nan, math.nan)
-    coverage: float = math.nan      # share of the region's 0.1 m cells the points saw
+    coverage: float = math.nan  # share of the region's 0.1 m cells the points saw
 
 
-def region_points(points_map: ArrayLike | PointCloud, region: LocalRegion
-                  ) -> tuple[FloatArray, int]:
+def region_points(
+    points_map: ArrayLike | PointCloud, region: LocalRegion
+) -> tuple[FloatArray, int]:
     """Finite points inside ``region`` and how many non-finite points were dropped.
 
     Raises ``PlanningError`` for an empty cloud or a region no point falls in.
@@ -114,19 +117,26 @@ def region_points(points_map: ArrayLike | PointCloud, region: LocalRegion
     poly = np.asarray(region.polygon_map, dtype=float)
     if len(poly):
         lo, hi = poly.min(axis=0) - 1e-6, poly.max(axis=0) + 1e-6
-        box = ((pts[:, 0] >= lo[0]) & (pts[:, 0] <= hi[0]) & (pts[:, 1] >= lo[1])
-               & (pts[:, 1] <= hi[1]))
+        box = (
+            (pts[:, 0] >= lo[0])
+            & (pts[:, 0] <= hi[0])
+            & (pts[:, 1] >= lo[1])
+            & (pts[:, 1] <= hi[1])
+        )
         pts = pts[box]
     inside = pts[region.contains(pts)] if len(pts) else pts
     if len(inside) == 0:
-        raise PlanningError(f"no LiDAR point falls in the sub-task region (centre "
-                            f"{region.centroid_map[0]:.1f}, {region.centroid_map[1]:.1f}); "
-                            f"the region is occluded or outside the scan")
+        raise PlanningError(
+            f"no LiDAR point falls in the sub-task region (centre "
+            f"{region.centroid_map[0]:.1f}, {region.centroid_map[1]:.1f}); "
+            f"the region is occluded or outside the scan"
+        )
     return inside, dropped
 
 
-def region_state(points_map: ArrayLike | PointCloud, region: LocalRegion, *,
-                 resolution_m: float = 0.1) -> RegionState:
+def region_state(
+    points_map: ArrayLike | PointCloud, region: LocalRegion, *, resolution_m: float = 0.1
+) -> RegionState:
     """Highest and area-average height of the material in ``region`` (paper 4.1.4's h and a).
 
     ``h`` is the highest point (per-cell maxima), except that no cell may stand above its
@@ -141,15 +151,22 @@ def region_state(points_map: ArrayLike | PointCloud, region: LocalRegion, *,
     seen = hm.counts > 0
     top = np.where(seen, hm.heights_m, -np.inf)
     h = np.minimum(top, _neighbour_max(top))
-    if not np.isfinite(h).any():        # a single observed cell: nothing to compare it with
+    if not np.isfinite(h).any():  # a single observed cell: nothing to compare it with
         h = top
     iv, iu = np.unravel_index(int(np.argmax(h)), h.shape)
-    centre = hm.frame.to_map(np.array([[hm.u0_m + (iu + 0.5) * hm.resolution_m,
-                                        hm.v0_m + (iv + 0.5) * hm.resolution_m]]))[0]
+    centre = hm.frame.to_map(
+        np.array([[hm.u0_m + (iu + 0.5) * hm.resolution_m, hm.v0_m + (iv + 0.5) * hm.resolution_m]])
+    )[0]
     cells = hm.region_mask(region)
     coverage = float((seen & cells).sum() / max(int(cells.sum()), 1))
-    return RegionState(float(h[iv, iu]), float(mean.heights_m[seen].mean()), len(inside),
-                       dropped, (float(centre[0]), float(centre[1])), min(coverage, 1.0))
+    return RegionState(
+        float(h[iv, iu]),
+        float(mean.heights_m[seen].mean()),
+        len(inside),
+        dropped,
+        (float(centre[0]), float(centre[1])),
+        min(coverage, 1.0),
+    )
 
 
 def _neighbour_max(grid: FloatArray) -> FloatArray:
@@ -160,13 +177,19 @@ def _neighbour_max(grid: FloatArray) -> FloatArray:
     for dv in (0, 1, 2):
         for du in (0, 1, 2):
             if dv != 1 or du != 1:
-                np.maximum(out, p[dv:dv + nv, du:du + nu], out=out)
+                np.maximum(out, p[dv : dv + nv, du : du + nu], out=out)
     return out
 
 
-def mrsp_cycle_done(points_map: ArrayLike | PointCloud, region: LocalRegion,
-                    subtask_end: EndCondition, goal_m: float, *, min_coverage: float = 0.5,
-                    resolution_m: float = 0.1) -> bool:
+def mrsp_cycle_done(
+    points_map: ArrayLike | PointCloud,
+    region: LocalRegion,
+    subtask_end: EndCondition,
+    goal_m: float,
+    *,
+    min_coverage: float = 0.5,
+    resolution_m: float = 0.1,
+) -> bool:
     """Whether the sub-task's end condition (rigid / regular / loose) holds now.
 
     A scan that sees less than ``min_coverage`` of the region cannot tell: False (face the
@@ -181,21 +204,27 @@ class AttackPoint:
     """Point of attack (paper 4.1.1): ``offset_m`` beyond the highest point on the line from the
     base origin through it, at the region's average height."""
 
-    x_b: float                 # level base frame
+    x_b: float  # level base frame
     y_b: float
     z_b: float
     x_map: float
     y_map: float
     z_map: float
-    swing_rad: float           # bearing of the attack line in the level frame
-    radius_m: float            # horizontal distance of the attack point from the swing axis
-    highest_radius_m: float    # ... and of the highest point, on the same line
-    highest_m: float           # map heights of the highest point and the region average
+    swing_rad: float  # bearing of the attack line in the level frame
+    radius_m: float  # horizontal distance of the attack point from the swing axis
+    highest_radius_m: float  # ... and of the highest point, on the same line
+    highest_m: float  # map heights of the highest point and the region average
     average_m: float
 
 
-def attack_point(points_map: ArrayLike | PointCloud, region: LocalRegion, base: BasePose, *,
-                 offset_m: float = 0.5, state: RegionState | None = None) -> AttackPoint:
+def attack_point(
+    points_map: ArrayLike | PointCloud,
+    region: LocalRegion,
+    base: BasePose,
+    *,
+    offset_m: float = 0.5,
+    state: RegionState | None = None,
+) -> AttackPoint:
     """The point of attack for the next dig in ``region`` seen from ``base``."""
     st = state or region_state(points_map, region)
     hx, hy = st.highest_xy_map
@@ -207,11 +236,13 @@ def attack_point(points_map: ArrayLike | PointCloud, region: LocalRegion, base: 
     r = rho + offset_m
     xb, yb, zb = r * math.cos(swing), r * math.sin(swing), st.average_m - base.z
     xm, ym, zm = level_to_map(base, np.array([[xb, yb, zb]]))[0]
-    return AttackPoint(xb, yb, zb, float(xm), float(ym), float(zm), swing, r, rho,
-                       st.highest_m, st.average_m)
+    return AttackPoint(
+        xb, yb, zb, float(xm), float(ym), float(zm), swing, r, rho, st.highest_m, st.average_m
+    )
 
 
 # -- dig parameters -------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class DigParams:
@@ -234,10 +265,10 @@ class DigParams:
     fill_ratio: float
     attack_pitch_rad: float = ATTACK_PITCH_RAD
     drag_pitch_rad: float = DRAG_PITCH_RAD
-    floor_z_b: float = -math.inf     # lowest level-frame height the teeth may reach
-    clear_z_b: float = math.nan      # teeth above this near the attack point are clear of soil
-    travel_z_b: float = -math.inf    # ... and above this, clear of the whole region
-    candidates: int = 0              # how many parameter sets the search scored
+    floor_z_b: float = -math.inf  # lowest level-frame height the teeth may reach
+    clear_z_b: float = math.nan  # teeth above this near the attack point are clear of soil
+    travel_z_b: float = -math.inf  # ... and above this, clear of the whole region
+    candidates: int = 0  # how many parameter sets the search scored
 
     @property
     def swing_rad(self) -> float:
@@ -249,9 +280,16 @@ class DigParams:
 
     def knots_sz(self, bucket_m: float) -> FloatArray:
         """Swing-plane (s, z) of attack, penetration end, drag end, curl pin and curl end."""
-        k = dig_knots(np.array([self.radius_m]), np.array([self.z_b]), np.array([self.p_d]),
-                      np.array([self.p_l]), np.array([self.d_l]), np.array([self.tilt_rad]),
-                      bucket_m, self.drag_pitch_rad)
+        k = dig_knots(
+            np.array([self.radius_m]),
+            np.array([self.z_b]),
+            np.array([self.p_d]),
+            np.array([self.p_l]),
+            np.array([self.d_l]),
+            np.array([self.tilt_rad]),
+            bucket_m,
+            self.drag_pitch_rad,
+        )
         return k[:, 0, :]
 
     def teeth_path_level(self, bucket_m: float, step_m: float = 0.05) -> FloatArray:
@@ -261,11 +299,19 @@ class DigParams:
         return np.stack([s * c, s * sn, z], axis=1)
 
 
-def dig_knots(r0: FloatArray, z0: FloatArray, p_d: FloatArray, p_l: FloatArray, d_l: FloatArray,
-              tilt: FloatArray, bucket_m: float, drag_pitch: float) -> FloatArray:
+def dig_knots(
+    r0: FloatArray,
+    z0: FloatArray,
+    p_d: FloatArray,
+    p_l: FloatArray,
+    d_l: FloatArray,
+    tilt: FloatArray,
+    bucket_m: float,
+    drag_pitch: float,
+) -> FloatArray:
     """Knots (5, C, 2) of C candidate digs: P0, P1, P2, curl pin, curl end (s, z)."""
-    a = np.stack([-np.cos(tilt), np.sin(tilt)], axis=-1)      # along the drag, towards the base
-    n = np.stack([-np.sin(tilt), -np.cos(tilt)], axis=-1)     # into the soil
+    a = np.stack([-np.cos(tilt), np.sin(tilt)], axis=-1)  # along the drag, towards the base
+    n = np.stack([-np.sin(tilt), -np.cos(tilt)], axis=-1)  # into the soil
     p0 = np.stack([r0, z0], axis=-1)
     p1 = p0 + p_l[:, None] * a + p_d[:, None] * n
     p2 = p1 + d_l[:, None] * a
@@ -274,8 +320,9 @@ def dig_knots(r0: FloatArray, z0: FloatArray, p_d: FloatArray, p_l: FloatArray, 
     return np.stack([p0, p1, p2, pin, end])
 
 
-def teeth_profile(knots: FloatArray, bucket_m: float, step_m: float = 0.05
-                  ) -> tuple[FloatArray, FloatArray]:
+def teeth_profile(
+    knots: FloatArray, bucket_m: float, step_m: float = 0.05
+) -> tuple[FloatArray, FloatArray]:
     """Teeth (s, z) from P0 through P1, P2 and the curl arc, sampled about every ``step_m``."""
     p0, p1, p2, pin, _ = knots
     parts = []
@@ -325,7 +372,7 @@ class StripTerrain:
     s: FloatArray
     resolution_m: float
     surface: FloatArray
-    top: FloatArray              # the highest cell across each column
+    top: FloatArray  # the highest cell across each column
     volume_table: FloatArray
     z_lo: float
     dz: float
@@ -341,37 +388,65 @@ class StripTerrain:
         return (v * cover).sum(axis=1)
 
 
-def strip_points(points_map: FloatArray, base: BasePose, swing_rad: float, s_lo: float,
-                 s_hi: float, half_width_m: float) -> FloatArray:
+def strip_points(
+    points_map: FloatArray,
+    base: BasePose,
+    swing_rad: float,
+    s_lo: float,
+    s_hi: float,
+    half_width_m: float,
+) -> FloatArray:
     """Points near the swing plane, as (s, t, level z): one cheap pass over the whole cloud."""
     heading = base.yaw_rad + swing_rad
     c, sn = math.cos(heading), math.sin(heading)
     rot = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
     origin = np.array([c * base.x + sn * base.y, -sn * base.x + c * base.y, base.z])
-    st = points_map @ rot          # one matrix product; shift only the few points kept
-    keep = ((np.abs(st[:, 1] - origin[1]) <= half_width_m) & (st[:, 0] >= s_lo + origin[0])
-            & (st[:, 0] <= s_hi + origin[0]))
+    st = points_map @ rot  # one matrix product; shift only the few points kept
+    keep = (
+        (np.abs(st[:, 1] - origin[1]) <= half_width_m)
+        & (st[:, 0] >= s_lo + origin[0])
+        & (st[:, 0] <= s_hi + origin[0])
+    )
     out = st[keep]
     out -= origin
     return out
 
 
 HOLE_FILL: Fill = "repose"
-HOLE_RADIUS_M = 1.0     # fill LiDAR holes this far from seen cells; beyond, the soil is unknown
+HOLE_RADIUS_M = 1.0  # fill LiDAR holes this far from seen cells; beyond, the soil is unknown
 
 
-def strip_terrain(points_st: FloatArray, s_lo: float, s_hi: float, width_m: float,
-                  resolution_m: float, z_floor: float) -> StripTerrain:
+def strip_terrain(
+    points_st: FloatArray,
+    s_lo: float,
+    s_hi: float,
+    width_m: float,
+    resolution_m: float,
+    z_floor: float,
+) -> StripTerrain:
     """Bin swing-plane points (s, t, z) into the strip of width ``width_m`` about t = 0."""
     half = math.ceil(width_m / 2.0 / resolution_m - 1e-9) * resolution_m
-    hm = LocalHeightmap.from_points(points_st, (s_lo, -half, s_hi, half), resolution_m,
-                                    reduce="mean", fill=HOLE_FILL, fill_radius_m=HOLE_RADIUS_M)
-    heights = hm.heights_m.T                                   # (K columns along s, J across)
+    hm = LocalHeightmap.from_points(
+        points_st,
+        (s_lo, -half, s_hi, half),
+        resolution_m,
+        reduce="mean",
+        fill=HOLE_FILL,
+        fill_radius_m=HOLE_RADIUS_M,
+    )
+    heights = hm.heights_m.T  # (K columns along s, J across)
     if not np.isfinite(heights).any():
         raise PlanningError("no LiDAR point lies under the attack line; cannot estimate the soil")
     v = hm.v0_m + (np.arange(heights.shape[1]) + 0.5) * resolution_m
-    share = np.clip((np.minimum(v + resolution_m / 2, width_m / 2)
-                     - np.maximum(v - resolution_m / 2, -width_m / 2)) / resolution_m, 0.0, 1.0)
+    share = np.clip(
+        (
+            np.minimum(v + resolution_m / 2, width_m / 2)
+            - np.maximum(v - resolution_m / 2, -width_m / 2)
+        )
+        / resolution_m,
+        0.0,
+        1.0,
+    )
     w = share * resolution_m * resolution_m
     h = np.where(np.isfinite(heights), heights, -np.inf)
     dz = 0.01
@@ -391,19 +466,30 @@ def strip_terrain(points_st: FloatArray, s_lo: float, s_hi: float, width_m: floa
 class DigLimits:
     """Bounds of the dig-parameter search (metres, radians)."""
 
-    floor_z_b: float           # teeth never below this level height
-    s_min_m: float             # drag end no closer to the swing axis than this
-    max_cut_depth_m: float     # teeth no deeper than this below the estimated surface
+    floor_z_b: float  # teeth never below this level height
+    s_min_m: float  # drag end no closer to the swing axis than this
+    max_cut_depth_m: float  # teeth no deeper than this below the estimated surface
     max_penetration_m: float
 
 
-def dig_parameters(points_map: ArrayLike | PointCloud, region: LocalRegion, base: BasePose,
-                   model: MachineModel, *, target_height_m: float,
-                   penetration_scale: float = 1.0, offset_m: float = 0.5,
-                   floor_tolerance_m: float = 0.05, fill_target: float = 1.0,
-                   fill_tolerance: float = 0.05, resolution_m: float = 0.2,
-                   near_margin_m: float = 1.0, max_cut_depth_m: float | None = None,
-                   attack: AttackPoint | None = None, contain_bucket: bool = True) -> DigParams:
+def dig_parameters(
+    points_map: ArrayLike | PointCloud,
+    region: LocalRegion,
+    base: BasePose,
+    model: MachineModel,
+    *,
+    target_height_m: float,
+    penetration_scale: float = 1.0,
+    offset_m: float = 0.5,
+    floor_tolerance_m: float = 0.05,
+    fill_target: float = 1.0,
+    fill_tolerance: float = 0.05,
+    resolution_m: float = 0.2,
+    near_margin_m: float = 1.0,
+    max_cut_depth_m: float | None = None,
+    attack: AttackPoint | None = None,
+    contain_bucket: bool = True,
+) -> DigParams:
     """Choose D so the predicted swept volume is the bucket's heaped volume (paper 4.1.2).
 
     The teeth never go below ``target_height_m - floor_tolerance_m`` (the tolerance lets the
@@ -420,10 +506,22 @@ def dig_parameters(points_map: ArrayLike | PointCloud, region: LocalRegion, base
         raise PlanningError(f"penetration_scale must be in (0, 1], got {penetration_scale}")
     pts, _ = finite_points(points_map)
     if attack is not None:
-        return _dig_parameters(pts, region, base, model, attack, target_height_m,
-                               penetration_scale, floor_tolerance_m, fill_target,
-                               fill_tolerance, resolution_m, near_margin_m, max_cut_depth_m,
-                               contain_bucket)
+        return _dig_parameters(
+            pts,
+            region,
+            base,
+            model,
+            attack,
+            target_height_m,
+            penetration_scale,
+            floor_tolerance_m,
+            fill_target,
+            fill_tolerance,
+            resolution_m,
+            near_margin_m,
+            max_cut_depth_m,
+            contain_bucket,
+        )
     # The offset ahead of the highest point can land beyond a wall (the near wall of a deep
     # cut): no bite from there stays within the cut depth, while one from the wall's top does.
     state = region_state(pts, region)
@@ -431,23 +529,54 @@ def dig_parameters(points_map: ArrayLike | PointCloud, region: LocalRegion, base
     for off in dict.fromkeys((offset_m, offset_m / 2.0, 0.0)):
         ap = attack_point(pts, region, base, offset_m=off, state=state)
         try:
-            return _dig_parameters(pts, region, base, model, ap, target_height_m,
-                                   penetration_scale, floor_tolerance_m, fill_target,
-                                   fill_tolerance, resolution_m, near_margin_m, max_cut_depth_m,
-                                   contain_bucket)
+            return _dig_parameters(
+                pts,
+                region,
+                base,
+                model,
+                ap,
+                target_height_m,
+                penetration_scale,
+                floor_tolerance_m,
+                fill_target,
+                fill_tolerance,
+                resolution_m,
+                near_margin_m,
+                max_cut_depth_m,
+                contain_bucket,
+            )
         except PlanningError as exc:
             failure = failure or exc
     assert failure is not None
     raise failure
 
 
-def _dig_parameters(pts: FloatArray, region: LocalRegion, base: BasePose, model: MachineModel,
-                    ap: AttackPoint, target_height_m: float, penetration_scale: float,
-                    floor_tolerance_m: float, fill_target: float, fill_tolerance: float,
-                    resolution_m: float, near_margin_m: float,
-                    max_cut_depth_m: float | None, contain_bucket: bool) -> DigParams:
-    limits = _dig_limits(region, base, model, target_height_m, floor_tolerance_m,
-                         penetration_scale, near_margin_m, max_cut_depth_m)
+def _dig_parameters(
+    pts: FloatArray,
+    region: LocalRegion,
+    base: BasePose,
+    model: MachineModel,
+    ap: AttackPoint,
+    target_height_m: float,
+    penetration_scale: float,
+    floor_tolerance_m: float,
+    fill_target: float,
+    fill_tolerance: float,
+    resolution_m: float,
+    near_margin_m: float,
+    max_cut_depth_m: float | None,
+    contain_bucket: bool,
+) -> DigParams:
+    limits = _dig_limits(
+        region,
+        base,
+        model,
+        target_height_m,
+        floor_tolerance_m,
+        penetration_scale,
+        near_margin_m,
+        max_cut_depth_m,
+    )
     target = fill_target * model.bucket_heaped_m3
     best: DigParams | None = None
     failure: PlanningError | None = None
@@ -457,8 +586,10 @@ def _dig_parameters(pts: FloatArray, region: LocalRegion, base: BasePose, model:
     else:
         offsets = [s * model.bucket_width_m for s in LATERAL_SHIFTS]
     if not offsets:
-        raise PlanningError(f"the {model.bucket_width_m:g} m bucket does not fit inside the "
-                            f"region along any attack line near the highest point")
+        raise PlanningError(
+            f"the {model.bucket_width_m:g} m bucket does not fit inside the "
+            f"region along any attack line near the highest point"
+        )
     room = replace(region, r_max_m=region.r_max_m + ATTACK_BEYOND_M)
     for offset in offsets:
         try:
@@ -469,8 +600,10 @@ def _dig_parameters(pts: FloatArray, region: LocalRegion, base: BasePose, model:
         except PlanningError as exc:
             failure = failure or exc
             continue
-        if best is None or abs(d.predicted_volume_m3 - target) < abs(best.predicted_volume_m3
-                                                                      - target) - 1e-9:
+        if (
+            best is None
+            or abs(d.predicted_volume_m3 - target) < abs(best.predicted_volume_m3 - target) - 1e-9
+        ):
             best = d
         if abs(best.predicted_volume_m3 - target) <= fill_tolerance * target:
             break
@@ -491,8 +624,9 @@ REACH_SLACK_M = 0.15
 ATTACK_BEYOND_M = 0.6
 
 
-def _fitting_offsets(ap: AttackPoint, base: BasePose, model: MachineModel,
-                     region: LocalRegion) -> list[float]:
+def _fitting_offsets(
+    ap: AttackPoint, base: BasePose, model: MachineModel, region: LocalRegion
+) -> list[float]:
     """Sideways offsets (m) of the attack line to try, in order, whose bucket stays inside the
     region: the bucket's edges at the attack point and a drag's length nearer must lie in it.
 
@@ -541,8 +675,7 @@ def _inside_radius(ap: AttackPoint, base: BasePose, region: LocalRegion) -> Atta
     return replace(ap, x_b=xb, y_b=yb, x_map=float(xy[k, 0]), y_map=float(xy[k, 1]), radius_m=r)
 
 
-def _bucket_fits(ap: AttackPoint, base: BasePose, model: MachineModel,
-                 region: LocalRegion) -> bool:
+def _bucket_fits(ap: AttackPoint, base: BasePose, model: MachineModel, region: LocalRegion) -> bool:
     half = model.bucket_width_m / 2.0
     heading = base.yaw_rad + ap.swing_rad
     c, s = math.cos(heading), math.sin(heading)
@@ -551,14 +684,15 @@ def _bucket_fits(ap: AttackPoint, base: BasePose, model: MachineModel,
     inside = region.contains(centre, tol_m=0.05)
     if not inside[0]:
         return False
-    centre = centre[inside]          # where the drag is still in the region, it must fit
+    centre = centre[inside]  # where the drag is still in the region, it must fit
     normal = np.array([-s, c]) * half
     edges = np.concatenate([centre + normal, centre - normal])
     return bool(region.contains(edges, tol_m=OVERCUT_M).all())
 
 
-def _near_attack(pts: FloatArray, base: BasePose, ap: AttackPoint, s_lo: float, s_hi: float
-                 ) -> FloatArray:
+def _near_attack(
+    pts: FloatArray, base: BasePose, ap: AttackPoint, s_lo: float, s_hi: float
+) -> FloatArray:
     """The points every candidate line's strip can use: within ``s_lo - 1 .. s_hi`` of the swing
     axis and ahead of it, within 60 deg of the attack line (one pass over the cloud)."""
     heading = base.yaw_rad + ap.swing_rad
@@ -584,36 +718,64 @@ def _shifted(ap: AttackPoint, offset_m: float, base: BasePose) -> AttackPoint:
     r = along + (ap.radius_m - rho)
     xb, yb = r * math.cos(swing), r * math.sin(swing)
     xm, ym, _ = level_to_map(base, np.array([[xb, yb, ap.z_b]]))[0]
-    return replace(ap, x_b=xb, y_b=yb, x_map=float(xm), y_map=float(ym), swing_rad=swing,
-                   radius_m=r, highest_radius_m=along)
+    return replace(
+        ap,
+        x_b=xb,
+        y_b=yb,
+        x_map=float(xm),
+        y_map=float(ym),
+        swing_rad=swing,
+        radius_m=r,
+        highest_radius_m=along,
+    )
 
 
-def _plan_line(pts: FloatArray, ap: AttackPoint, base: BasePose, model: MachineModel,
-               limits: DigLimits, target_m3: float, tol: float, resolution_m: float
-               ) -> DigParams:
+def _plan_line(
+    pts: FloatArray,
+    ap: AttackPoint,
+    base: BasePose,
+    model: MachineModel,
+    limits: DigLimits,
+    target_m3: float,
+    tol: float,
+    resolution_m: float,
+) -> DigParams:
     """The best dig along one attack line."""
     r0 = _reachable_attack_radius(model, ap, limits)
     # columns from where the curl can end (half a bucket nearer than the drag) to past P0
     s_lo = limits.s_min_m - model.bucket_m * (1.0 + math.cos(DRAG_PITCH_RAD)) - 0.2
     s_hi = r0 + 0.5
-    near = strip_points(pts, base, ap.swing_rad, s_lo, s_hi,
-                        model.bucket_width_m / 2.0 + resolution_m)
+    near = strip_points(
+        pts, base, ap.swing_rad, s_lo, s_hi, model.bucket_width_m / 2.0 + resolution_m
+    )
     strip = strip_terrain(near, s_lo, s_hi, model.bucket_width_m, resolution_m, limits.floor_z_b)
     cand = _candidates(strip, model, ap, r0, limits, target_m3)
     return _choose(cand, strip, model, ap, limits, target_m3, tol, base)
 
 
-def _dig_limits(region: LocalRegion, base: BasePose, model: MachineModel, target_height_m: float,
-                floor_tolerance_m: float, scale: float, near_margin_m: float,
-                max_cut_depth_m: float | None) -> DigLimits:
+def _dig_limits(
+    region: LocalRegion,
+    base: BasePose,
+    model: MachineModel,
+    target_height_m: float,
+    floor_tolerance_m: float,
+    scale: float,
+    near_margin_m: float,
+    max_cut_depth_m: float | None,
+) -> DigLimits:
     if not math.isfinite(target_height_m):
         raise PlanningError(f"target height must be finite, got {target_height_m}")
     near = region.seen_from(base.pose2d()).r_near_m
     reach_lo = model.boom_foot_x_m + model.bucket_m
-    depth = (max_cut_depth_m if max_cut_depth_m is not None
-             else MAX_CUT_DEPTH_BUCKETS * model.bucket_m) * scale
-    return DigLimits(target_height_m - floor_tolerance_m - base.z,
-                     max(near - near_margin_m, reach_lo), depth, depth)
+    depth = (
+        max_cut_depth_m if max_cut_depth_m is not None else MAX_CUT_DEPTH_BUCKETS * model.bucket_m
+    ) * scale
+    return DigLimits(
+        target_height_m - floor_tolerance_m - base.z,
+        max(near - near_margin_m, reach_lo),
+        depth,
+        depth,
+    )
 
 
 def _reachable_attack_radius(model: MachineModel, ap: AttackPoint, limits: DigLimits) -> float:
@@ -622,14 +784,18 @@ def _reachable_attack_radius(model: MachineModel, ap: AttackPoint, limits: DigLi
     rs = np.linspace(limits.s_min_m, ap.radius_m, 64)
     _, _, _, ok = planar_inverse(model, rs, z, ATTACK_PITCH_RAD)
     if not ok.any():
-        raise PlanningError(f"attack point at {ap.radius_m:.2f} m, height {z:.2f} m (base frame) "
-                            f"is out of the arm's reach for digging")
+        raise PlanningError(
+            f"attack point at {ap.radius_m:.2f} m, height {z:.2f} m (base frame) "
+            f"is out of the arm's reach for digging"
+        )
     r0 = float(rs[np.flatnonzero(ok)[-1]])
     # the highest cell's centre may sit a little past the region's (and the band's) edge
     if r0 < ap.highest_radius_m - REACH_SLACK_M:
-        raise PlanningError(f"the region's highest point, {ap.highest_radius_m:.2f} m from the "
-                            f"swing axis, is beyond the arm's digging reach ({r0:.2f} m at "
-                            f"height {z:.2f} m): move the base closer")
+        raise PlanningError(
+            f"the region's highest point, {ap.highest_radius_m:.2f} m from the "
+            f"swing axis, is beyond the arm's digging reach ({r0:.2f} m at "
+            f"height {z:.2f} m): move the base closer"
+        )
     return r0
 
 
@@ -650,8 +816,17 @@ class _Candidates:
         def cat(f: str) -> FloatArray:
             return np.concatenate([getattr(a, f), getattr(b, f)])
 
-        return _Candidates(cat("z0"), cat("p_d"), cat("p_l"), cat("d_l"), cat("tilt"),
-                           cat("volume"), cat("z_at_peak"), cat("ok").astype(bool), a.r0)
+        return _Candidates(
+            cat("z0"),
+            cat("p_d"),
+            cat("p_l"),
+            cat("d_l"),
+            cat("tilt"),
+            cat("volume"),
+            cat("z_at_peak"),
+            cat("ok").astype(bool),
+            a.r0,
+        )
 
 
 def _surface_tilt(strip: StripTerrain, s_from: float, s_to: float) -> float:
@@ -666,13 +841,19 @@ def _surface_tilt(strip: StripTerrain, s_from: float, s_to: float) -> float:
 N_DRAG = 8
 
 
-def _candidates(strip: StripTerrain, model: MachineModel, ap: AttackPoint, r0: float,
-                limits: DigLimits, target_m3: float) -> _Candidates:
+def _candidates(
+    strip: StripTerrain,
+    model: MachineModel,
+    ap: AttackPoint,
+    r0: float,
+    limits: DigLimits,
+    target_m3: float,
+) -> _Candidates:
     """A grid over (z0, p_d, p_l, tilt) x drag-length fractions, then, per grid combination,
     the drag length where the volume crosses the target, interpolated between grid fractions."""
     floor = limits.floor_z_b
     near = np.abs(strip.s - r0) <= strip.resolution_m
-    surf0 = float(np.max(strip.top[near], initial=-np.inf))   # the crest across the bucket
+    surf0 = float(np.max(strip.top[near], initial=-np.inf))  # the crest across the bucket
     top = max(surf0, ap.z_b, floor)
     z0s = np.unique(np.concatenate([[max(ap.z_b, floor)], np.linspace(floor, top, 6)]))
     tilt_surf = _surface_tilt(strip, limits.s_min_m, r0)
@@ -695,9 +876,18 @@ def _candidates(strip: StripTerrain, model: MachineModel, ap: AttackPoint, r0: f
     return _Candidates.concat(grid, refined)
 
 
-def _evaluate(strip: StripTerrain, model: MachineModel, ap: AttackPoint, r0: float,
-              limits: DigLimits, z0: FloatArray, p_d: FloatArray, p_l: FloatArray,
-              tilt: FloatArray, frac: FloatArray) -> _Candidates:
+def _evaluate(
+    strip: StripTerrain,
+    model: MachineModel,
+    ap: AttackPoint,
+    r0: float,
+    limits: DigLimits,
+    z0: FloatArray,
+    p_d: FloatArray,
+    p_l: FloatArray,
+    tilt: FloatArray,
+    frac: FloatArray,
+) -> _Candidates:
     """Volume, limits and cut height under the highest point of each candidate dig."""
     r = np.full_like(z0, r0)
     p1 = dig_knots(r, z0, p_d, p_l, np.zeros_like(z0), tilt, model.bucket_m, DRAG_PITCH_RAD)[1]
@@ -707,47 +897,70 @@ def _evaluate(strip: StripTerrain, model: MachineModel, ap: AttackPoint, r0: flo
     res = strip.resolution_m
     s_path_lo, s_path_hi = knots[4][:, 0:1], knots[0][:, 0:1]
     sk = strip.s[None, :]
-    cover = np.clip((np.minimum(sk + res / 2, s_path_hi) - np.maximum(sk - res / 2, s_path_lo))
-                    / res, 0.0, 1.0)
+    cover = np.clip(
+        (np.minimum(sk + res / 2, s_path_hi) - np.maximum(sk - res / 2, s_path_lo)) / res, 0.0, 1.0
+    )
     z_cut = cut_depth_profile(knots, np.clip(sk, s_path_lo, s_path_hi), model.bucket_m)
     volume = strip.volumes(z_cut, cover)
     ok = _feasible(knots, z_cut, cover, strip, model, limits)
-    k_peak = int(np.argmin(np.abs(strip.s - ap.highest_radius_m)))   # the peak's column
+    k_peak = int(np.argmin(np.abs(strip.s - ap.highest_radius_m)))  # the peak's column
     z_peak = np.where(cover[:, k_peak] > 0, z_cut[:, k_peak], np.inf)
     return _Candidates(z0, p_d, p_l, d_l, tilt, volume, z_peak, ok, r0)
 
 
-def _feasible(knots: FloatArray, z_cut: FloatArray, cover: FloatArray, strip: StripTerrain,
-              model: MachineModel, limits: DigLimits) -> NDArray[np.bool_]:
+def _feasible(
+    knots: FloatArray,
+    z_cut: FloatArray,
+    cover: FloatArray,
+    strip: StripTerrain,
+    model: MachineModel,
+    limits: DigLimits,
+) -> NDArray[np.bool_]:
     p0, p1, p2, _, end = knots
-    ok = (np.minimum(p1[:, 1], p2[:, 1]) >= limits.floor_z_b - 1e-9)
+    ok = np.minimum(p1[:, 1], p2[:, 1]) >= limits.floor_z_b - 1e-9
     ok &= p2[:, 0] >= limits.s_min_m - 1e-9
-    surf = strip.top[None, :]       # the highest cell across the bucket: the deepest the teeth go
+    surf = strip.top[None, :]  # the highest cell across the bucket: the deepest the teeth go
     depth = np.where((cover > 0) & np.isfinite(z_cut), surf - z_cut, 0.0)
     ok &= depth.max(axis=1) <= limits.max_cut_depth_m + 1e-9
-    for pt, pitch in ((p0, ATTACK_PITCH_RAD), (p1, DRAG_PITCH_RAD), (p2, DRAG_PITCH_RAD),
-                      (end, CURLED_PITCH_RAD)):
+    for pt, pitch in (
+        (p0, ATTACK_PITCH_RAD),
+        (p1, DRAG_PITCH_RAD),
+        (p2, DRAG_PITCH_RAD),
+        (end, CURLED_PITCH_RAD),
+    ):
         ok &= planar_inverse(model, pt[:, 0], pt[:, 1], pitch)[3]
     return ok
 
 
-def _choose(c: _Candidates, strip: StripTerrain, model: MachineModel, ap: AttackPoint,
-            limits: DigLimits, target: float, tol: float, base: BasePose) -> DigParams:
+def _choose(
+    c: _Candidates,
+    strip: StripTerrain,
+    model: MachineModel,
+    ap: AttackPoint,
+    limits: DigLimits,
+    target: float,
+    tol: float,
+    base: BasePose,
+) -> DigParams:
     if not c.ok.any():
-        raise PlanningError(f"no dig from the attack point at {c.r0:.2f} m stays within the "
-                            f"joint, reach and depth limits (floor {limits.floor_z_b:.2f} m, "
-                            f"drag end >= {limits.s_min_m:.2f} m)")
+        raise PlanningError(
+            f"no dig from the attack point at {c.r0:.2f} m stays within the "
+            f"joint, reach and depth limits (floor {limits.floor_z_b:.2f} m, "
+            f"drag end >= {limits.s_min_m:.2f} m)"
+        )
     best_v = float(c.volume[c.ok].max())
     peak_z_b = ap.highest_m - (ap.z_map - ap.z_b)
     if best_v < 0.02 * model.bucket_heaped_m3 and peak_z_b <= limits.floor_z_b + 0.01:
-        raise PlanningError(f"nothing to dig along the attack line: at most {best_v:.3f} m^3 "
-                            f"lies above the floor {limits.floor_z_b + base.z:.2f} m within reach")
+        raise PlanningError(
+            f"nothing to dig along the attack line: at most {best_v:.3f} m^3 "
+            f"lies above the floor {limits.floor_z_b + base.z:.2f} m within reach"
+        )
     # (a sliver above the floor is still dug: the end condition may be waiting for it)
     err = np.abs(c.volume - target) / target
     good = c.ok & (err <= tol)
-    if good.any():   # a full bucket: cut lowest under the highest point, then the shortest path
+    if good.any():  # a full bucket: cut lowest under the highest point, then the shortest path
         key = np.lexsort((c.p_l + c.d_l, np.round(c.z_at_peak, 2), ~good))
-    else:            # less than a bucket left on this line (or only over-full digs): closest
+    else:  # less than a bucket left on this line (or only over-full digs): closest
         key = np.lexsort((c.p_l + c.d_l, np.where(c.ok, err, np.inf)))
     for i in key[:25]:
         if not c.ok[i]:
@@ -755,25 +968,44 @@ def _choose(c: _Candidates, strip: StripTerrain, model: MachineModel, ap: Attack
         params = _params(c, int(i), ap, model, limits, strip)
         if _path_reachable(params, model, base):
             return params
-    raise PlanningError(f"the best digs from the attack point at {c.r0:.2f} m leave the arm's "
-                        f"reach part-way (checked the whole teeth path)")
+    raise PlanningError(
+        f"the best digs from the attack point at {c.r0:.2f} m leave the arm's "
+        f"reach part-way (checked the whole teeth path)"
+    )
 
 
 APPROACH_CLEARANCE_M = 0.3
 
 
-def _params(c: _Candidates, i: int, ap: AttackPoint, model: MachineModel, limits: DigLimits,
-            strip: StripTerrain) -> DigParams:
+def _params(
+    c: _Candidates,
+    i: int,
+    ap: AttackPoint,
+    model: MachineModel,
+    limits: DigLimits,
+    strip: StripTerrain,
+) -> DigParams:
     cs, sn = math.cos(ap.swing_rad), math.sin(ap.swing_rad)
     v = float(c.volume[i])
     near = np.abs(strip.s - c.r0) <= model.bucket_m
     top = float(strip.top[near].max()) if near.any() else -math.inf
     clear = max(top, float(c.z0[i])) + APPROACH_CLEARANCE_M
     travel = max(clear, ap.highest_m - (ap.z_map - ap.z_b) + APPROACH_CLEARANCE_M)
-    return DigParams(c.r0 * cs, c.r0 * sn, float(c.z0[i]), float(c.p_d[i]), float(c.p_l[i]),
-                     float(c.d_l[i]), float(c.tilt[i]), v, v / model.bucket_heaped_m3,
-                     floor_z_b=limits.floor_z_b, clear_z_b=clear, travel_z_b=travel,
-                     candidates=len(c.z0))
+    return DigParams(
+        c.r0 * cs,
+        c.r0 * sn,
+        float(c.z0[i]),
+        float(c.p_d[i]),
+        float(c.p_l[i]),
+        float(c.d_l[i]),
+        float(c.tilt[i]),
+        v,
+        v / model.bucket_heaped_m3,
+        floor_z_b=limits.floor_z_b,
+        clear_z_b=clear,
+        travel_z_b=travel,
+        candidates=len(c.z0),
+    )
 
 
 def _path_reachable(params: DigParams, model: MachineModel, base: BasePose) -> bool:
@@ -803,15 +1035,17 @@ def dig_pitch_along(params: DigParams, model: MachineModel, path_level: FloatArr
 
 # -- dump targets (paper 4.1.3) -------------------------------------------------------------------
 
-OPEN_PITCH_RAD = -math.pi / 2           # opened 90 deg from curled: teeth straight down
-GROUND_OPEN_PITCH_RAD = -math.pi + math.radians(60.0)   # opened 60 deg: well past the release
-DROP_OPENING_RAD = math.radians(40.0)   # nominal opening where the load leaves (the sim's default)
-RELEASE_RANGE_RAD = (math.radians(20.0), math.radians(90.0))   # it leaves somewhere in here
-DUMP_MARGIN_M = 0.3        # bucket clear of rails, load and ground by this much when opening
-REPOSE_DEG = 35.0          # angle of repose of loose soil (field notes: 30-40 deg)
-DUMP_RAISE_M = 5.0         # how far above its lowest allowed height a release point may go
-DUMP_WHY = (f"the bucket cannot turn from curled to open ({math.degrees(OPEN_PITCH_RAD):.0f} deg "
-            f"pitch) there within the joint ranges, up to {DUMP_RAISE_M:.0f} m higher")
+OPEN_PITCH_RAD = -math.pi / 2  # opened 90 deg from curled: teeth straight down
+GROUND_OPEN_PITCH_RAD = -math.pi + math.radians(60.0)  # opened 60 deg: well past the release
+DROP_OPENING_RAD = math.radians(40.0)  # nominal opening where the load leaves (the sim's default)
+RELEASE_RANGE_RAD = (math.radians(20.0), math.radians(90.0))  # it leaves somewhere in here
+DUMP_MARGIN_M = 0.3  # bucket clear of rails, load and ground by this much when opening
+REPOSE_DEG = 35.0  # angle of repose of loose soil (field notes: 30-40 deg)
+DUMP_RAISE_M = 5.0  # how far above its lowest allowed height a release point may go
+DUMP_WHY = (
+    f"the bucket cannot turn from curled to open ({math.degrees(OPEN_PITCH_RAD):.0f} deg "
+    f"pitch) there within the joint ranges, up to {DUMP_RAISE_M:.0f} m higher"
+)
 
 
 @dataclass(frozen=True)
@@ -826,12 +1060,12 @@ class DumpTarget:
     x_map: float
     y_map: float
     z_map: float
-    clearance_z_m: float                  # map height the bucket keeps while swinging
+    clearance_z_m: float  # map height the bucket keeps while swinging
     drop_x_map: float
     drop_y_map: float
     open_pitch_rad: float = OPEN_PITCH_RAD
     truck_id: str | None = None
-    spot_height_m: float = math.nan       # truck mode: load height at the chosen spot
+    spot_height_m: float = math.nan  # truck mode: load height at the chosen spot
 
     @property
     def swing_rad(self) -> float:
@@ -847,13 +1081,20 @@ def drop_offset_m(model: MachineModel, opening_rad: float) -> float:
     return -0.5 * model.bucket_m * math.cos(opening_rad)
 
 
-def dump_target(spec: DumpSpec | DumpMode, base: BasePose, model: MachineModel, *,
-                points_map: ArrayLike | PointCloud | None = None, truck: TruckBed | None = None,
-                plan_point_map: tuple[float, float, float] | None = None,
-                point_base_m: tuple[float, float, float] | None = None,
-                rail_margin_m: float = 0.3, margin_m: float = DUMP_MARGIN_M,
-                spot_step_m: float = 0.25, bucket_load_t: float | None = None
-                ) -> DumpTarget | None:
+def dump_target(
+    spec: DumpSpec | DumpMode,
+    base: BasePose,
+    model: MachineModel,
+    *,
+    points_map: ArrayLike | PointCloud | None = None,
+    truck: TruckBed | None = None,
+    plan_point_map: tuple[float, float, float] | None = None,
+    point_base_m: tuple[float, float, float] | None = None,
+    rail_margin_m: float = 0.3,
+    margin_m: float = DUMP_MARGIN_M,
+    spot_step_m: float = 0.25,
+    bucket_load_t: float | None = None,
+) -> DumpTarget | None:
     """Where to open the bucket this cycle, by dump mode (paper 4.1.3).
 
     * fixed: ``point_base_m`` (or the spec's) in ``base_link``, the same point every cycle;
@@ -886,21 +1127,25 @@ def dump_target(spec: DumpSpec | DumpMode, base: BasePose, model: MachineModel, 
         level = _floating_point(spec, base, plan_point_map)
     # over a spoil heap the bucket need only open past the load's release (40 deg), not to
     # 90 deg as over a bed whose rails the whole release span must clear
-    return replace(_point_target(mode, base, model, pts, level, margin_m),
-                   open_pitch_rad=GROUND_OPEN_PITCH_RAD)
+    return replace(
+        _point_target(mode, base, model, pts, level, margin_m), open_pitch_rad=GROUND_OPEN_PITCH_RAD
+    )
 
 
 def _check_payload(truck: TruckBed, bucket_load_t: float | None) -> None:
     if bucket_load_t is None or truck.max_payload_t <= 0.0:
         return
     if truck.payload_t + bucket_load_t > truck.max_payload_t + 1e-9:
-        raise PlanningError(f"truck '{truck.truck_id}' is full: {truck.payload_t:.1f} t aboard "
-                            f"plus {bucket_load_t:.1f} t in the bucket is over its maximum "
-                            f"payload of {truck.max_payload_t:.1f} t; wait for the next truck")
+        raise PlanningError(
+            f"truck '{truck.truck_id}' is full: {truck.payload_t:.1f} t aboard "
+            f"plus {bucket_load_t:.1f} t in the bucket is over its maximum "
+            f"payload of {truck.max_payload_t:.1f} t; wait for the next truck"
+        )
 
 
-def _floating_point(spec: DumpSpec | DumpMode, base: BasePose,
-                    plan_point_map: tuple[float, float, float] | None) -> FloatArray:
+def _floating_point(
+    spec: DumpSpec | DumpMode, base: BasePose, plan_point_map: tuple[float, float, float] | None
+) -> FloatArray:
     if plan_point_map is not None:
         cands = np.array([plan_point_map], dtype=float)
     elif isinstance(spec, DumpSpec) and spec.points_map_m:
@@ -927,26 +1172,41 @@ def _release_span(model: MachineModel, pins_xy: FloatArray) -> tuple[FloatArray,
     return ends[0], ends[1]
 
 
-def _point_target(mode: DumpMode, base: BasePose, model: MachineModel, pts: FloatArray | None,
-                  level: FloatArray, margin_m: float) -> DumpTarget:
+def _point_target(
+    mode: DumpMode,
+    base: BasePose,
+    model: MachineModel,
+    pts: FloatArray | None,
+    level: FloatArray,
+    margin_m: float,
+) -> DumpTarget:
     pin_xy = _pins_for_drops(model, level[None, :2])[0]
     drop_map = level_to_map(base, np.array([[level[0], level[1], 0.0]]))[:, :2]
     # out of the LiDAR's view the ground is taken level with the machine's
-    obstacles = with_fresh_heap(obstacle_heights(pts, unseen_z=base.z), drop_map,
-                                model.bucket_heaped_m3)
+    obstacles = with_fresh_heap(
+        obstacle_heights(pts, unseen_z=base.z), drop_map, model.bucket_heaped_m3
+    )
     sweep = sweep_clearance_z(model, base, pin_xy[None, :], obstacles, margin_m)[0]
     z_min = max(float(level[2]), sweep, -base.z + model.bucket_m + margin_m)
     z = lowest_dump_height(model, pin_xy[None, :], np.array([z_min]))[0]
     if not math.isfinite(z):
-        raise PlanningError(f"{mode.value} dump point ({level[0]:.2f}, {level[1]:.2f}, "
-                            f"{z_min:.2f}) m (level base frame) is out of reach: {DUMP_WHY}")
-    return _target(mode, base, model, np.array([*pin_xy, z]), level[:2], pts, None, math.nan,
-                   margin_m)
+        raise PlanningError(
+            f"{mode.value} dump point ({level[0]:.2f}, {level[1]:.2f}, "
+            f"{z_min:.2f}) m (level base frame) is out of reach: {DUMP_WHY}"
+        )
+    return _target(
+        mode, base, model, np.array([*pin_xy, z]), level[:2], pts, None, math.nan, margin_m
+    )
 
 
-def sweep_clearance_z(model: MachineModel, base: BasePose, pins_xy: FloatArray,
-                      obstacle_fn: Callable[[FloatArray], FloatArray], margin_m: float,
-                      n: int = 9) -> FloatArray:
+def sweep_clearance_z(
+    model: MachineModel,
+    base: BasePose,
+    pins_xy: FloatArray,
+    obstacle_fn: Callable[[FloatArray], FloatArray],
+    margin_m: float,
+    n: int = 9,
+) -> FloatArray:
     """Lowest level-frame pin height at each pin (N, 2) so the teeth clear ``obstacle_fn``
     (map xy (M, 2) -> map z) by ``margin_m`` while the bucket opens: from curled (teeth level
     with the pin, a bucket length nearer the machine) to open (teeth a bucket length below)."""
@@ -961,9 +1221,13 @@ def sweep_clearance_z(model: MachineModel, base: BasePose, pins_xy: FloatArray,
     return need
 
 
-def with_fresh_heap(obstacle_fn: Callable[[FloatArray], FloatArray], drops_map: FloatArray,
-                    volume_m3: float, repose_deg: float = REPOSE_DEG, walls: float = 1.2
-                    ) -> Callable[[FloatArray], FloatArray]:
+def with_fresh_heap(
+    obstacle_fn: Callable[[FloatArray], FloatArray],
+    drops_map: FloatArray,
+    volume_m3: float,
+    repose_deg: float = REPOSE_DEG,
+    walls: float = 1.2,
+) -> Callable[[FloatArray], FloatArray]:
     """``obstacle_fn`` plus the heap a load of ``volume_m3`` makes at each drop point (N, 2).
 
     The bucket keeps opening after the load leaves; its teeth must clear the heap it just made:
@@ -983,9 +1247,12 @@ def with_fresh_heap(obstacle_fn: Callable[[FloatArray], FloatArray], drops_map: 
     return heights
 
 
-def obstacle_heights(pts: FloatArray | None, truck: TruckBed | None = None,
-                     resolution_m: float = 0.2, unseen_z: float = -math.inf
-                     ) -> Callable[[FloatArray], FloatArray]:
+def obstacle_heights(
+    pts: FloatArray | None,
+    truck: TruckBed | None = None,
+    resolution_m: float = 0.2,
+    unseen_z: float = -math.inf,
+) -> Callable[[FloatArray], FloatArray]:
     """Map z of what the bucket could hit at map points: the highest LiDAR point within a cell
     of each query (``unseen_z`` where none was seen), and, for a truck, its rails along the bed's
     edges and, inside the bed, what ``unseen_bed_z`` allows where no point was seen."""
@@ -993,8 +1260,9 @@ def obstacle_heights(pts: FloatArray | None, truck: TruckBed | None = None,
     unseen = unseen_bed_z(truck, pts) if truck is not None else -math.inf
     if pts is not None and len(pts):
         lo, hi = pts[:, :2].min(axis=0) - resolution_m, pts[:, :2].max(axis=0) + resolution_m
-        hm = LocalHeightmap.from_points(pts, (lo[0], lo[1], hi[0], hi[1]), resolution_m,
-                                        reduce="max", fill="none")
+        hm = LocalHeightmap.from_points(
+            pts, (lo[0], lo[1], hi[0], hi[1]), resolution_m, reduce="max", fill="none"
+        )
         top = np.where(hm.counts > 0, hm.heights_m, -np.inf)
         grid = (hm, np.maximum(top, _neighbour_max(top)))
 
@@ -1012,8 +1280,9 @@ def obstacle_heights(pts: FloatArray | None, truck: TruckBed | None = None,
     return heights
 
 
-def _truck_surface(truck: TruckBed, xy: FloatArray, seen: FloatArray, unseen_z: float
-                   ) -> FloatArray:
+def _truck_surface(
+    truck: TruckBed, xy: FloatArray, seen: FloatArray, unseen_z: float
+) -> FloatArray:
     local = truck.pose.to_local(xy)
     au, av = np.abs(local[:, 0]), np.abs(local[:, 1])
     hl, hw, rail = truck.length_m / 2, truck.width_m / 2, 0.3
@@ -1031,28 +1300,36 @@ def unseen_bed_z(truck: TruckBed, pts: FloatArray | None) -> float:
     if pts is None or not len(pts):
         return truck.rail_z_m
     local = truck.pose.to_local(pts[:, :2])
-    inside = ((np.abs(local[:, 0]) <= truck.length_m / 2)
-              & (np.abs(local[:, 1]) <= truck.width_m / 2))
+    inside = (np.abs(local[:, 0]) <= truck.length_m / 2) & (
+        np.abs(local[:, 1]) <= truck.width_m / 2
+    )
     seen = pts[inside, 2]
     seen = seen[seen <= truck.rail_z_m + 3.0]
     return max(truck.rail_z_m, float(seen.max())) if len(seen) else truck.rail_z_m
 
 
-def lowest_dump_height(model: MachineModel, xy_level: FloatArray, z_min: FloatArray,
-                       step_m: float = 0.1) -> FloatArray:
+def lowest_dump_height(
+    model: MachineModel, xy_level: FloatArray, z_min: FloatArray, step_m: float = 0.1
+) -> FloatArray:
     """Lowest pin height >= ``z_min`` (within ``DUMP_RAISE_M``) at which the bucket can open at
     each level-frame spot; NaN where none."""
     dz = np.arange(0.0, DUMP_RAISE_M + 1e-9, step_m)
     z = z_min[:, None] + dz[None, :]
-    pins = np.stack([np.broadcast_to(xy_level[:, None, 0], z.shape),
-                     np.broadcast_to(xy_level[:, None, 1], z.shape), z], axis=-1)
+    pins = np.stack(
+        [
+            np.broadcast_to(xy_level[:, None, 0], z.shape),
+            np.broadcast_to(xy_level[:, None, 1], z.shape),
+            z,
+        ],
+        axis=-1,
+    )
     ok = _dump_reachable(model, pins.reshape(-1, 3)).reshape(z.shape)
     first = np.argmax(ok, axis=1)
     return np.where(ok.any(axis=1), z[np.arange(len(z)), first], np.nan)
 
 
 REACH_SLACK_M = 0.15
-ATTACK_BEYOND_M = 0.6     # a dump pin this far off in any direction must still be reachable
+ATTACK_BEYOND_M = 0.6  # a dump pin this far off in any direction must still be reachable
 
 
 def _dump_reachable(model: MachineModel, pins_level: FloatArray) -> NDArray[np.bool_]:
@@ -1071,9 +1348,17 @@ def _dump_reachable(model: MachineModel, pins_level: FloatArray) -> NDArray[np.b
     return ok
 
 
-def _target(mode: DumpMode, base: BasePose, model: MachineModel, pin: FloatArray,
-            drop_xy: FloatArray, pts: FloatArray | None, truck: TruckBed | None, spot_m: float,
-            margin_m: float) -> DumpTarget:
+def _target(
+    mode: DumpMode,
+    base: BasePose,
+    model: MachineModel,
+    pin: FloatArray,
+    drop_xy: FloatArray,
+    pts: FloatArray | None,
+    truck: TruckBed | None,
+    spot_m: float,
+    margin_m: float,
+) -> DumpTarget:
     """The target with the swing clearance: rails, and what the points show along the way."""
     r = math.hypot(pin[0], pin[1])
     clear = float(pin[2]) + base.z
@@ -1086,26 +1371,40 @@ def _target(mode: DumpMode, base: BasePose, model: MachineModel, pin: FloatArray
         clear = max(clear, truck.rail_z_m + margin_m)
     m = level_to_map(base, pin[None, :])[0]
     d = level_to_map(base, np.array([[drop_xy[0], drop_xy[1], 0.0]]))[0]
-    return DumpTarget(mode, float(pin[0]), float(pin[1]), float(pin[2]), float(m[0]), float(m[1]),
-                      float(m[2]), clear, float(d[0]), float(d[1]),
-                      truck_id=truck.truck_id if truck else None, spot_height_m=spot_m)
+    return DumpTarget(
+        mode,
+        float(pin[0]),
+        float(pin[1]),
+        float(pin[2]),
+        float(m[0]),
+        float(m[1]),
+        float(m[2]),
+        clear,
+        float(d[0]),
+        float(d[1]),
+        truck_id=truck.truck_id if truck else None,
+        spot_height_m=spot_m,
+    )
 
 
 def bed_spots(truck: TruckBed, rail_margin_m: float, step_m: float) -> FloatArray:
     """Candidate drop spots (N, 2) in the bed frame, clear of the rails by ``rail_margin_m``."""
     hl, hw = truck.length_m / 2 - rail_margin_m, truck.width_m / 2 - rail_margin_m
     if hl <= 0 or hw <= 0:
-        raise PlanningError(f"truck '{truck.truck_id}': its bed ({truck.length_m:.2f} x "
-                            f"{truck.width_m:.2f} m) has no room clear of the rails by "
-                            f"{rail_margin_m:.2f} m")
+        raise PlanningError(
+            f"truck '{truck.truck_id}': its bed ({truck.length_m:.2f} x "
+            f"{truck.width_m:.2f} m) has no room clear of the rails by "
+            f"{rail_margin_m:.2f} m"
+        )
     us = np.linspace(-hl, hl, max(1, math.floor(2 * hl / step_m) + 1))
     vs = np.linspace(-hw, hw, max(1, math.floor(2 * hw / step_m) + 1))
     uu, vv = np.meshgrid(us, vs)
     return np.stack([uu.ravel(), vv.ravel()], axis=1)
 
 
-def bed_load_heights(truck: TruckBed, pts: FloatArray | None, spots: FloatArray,
-                     window_m: float) -> FloatArray:
+def bed_load_heights(
+    truck: TruckBed, pts: FloatArray | None, spots: FloatArray, window_m: float
+) -> FloatArray:
     """Load surface (map z) around each spot: the highest bed point within ``window_m``.
 
     Spots with no point near them take the highest seen load (or the floor, if the bed shows no
@@ -1114,9 +1413,12 @@ def bed_load_heights(truck: TruckBed, pts: FloatArray | None, spots: FloatArray,
     if pts is None or not len(pts):
         return np.full(len(spots), truck.floor_z_m)
     local = truck.pose.to_local(pts[:, :2])
-    inside = ((np.abs(local[:, 0]) <= truck.length_m / 2)
-              & (np.abs(local[:, 1]) <= truck.width_m / 2)
-              & (pts[:, 2] >= truck.floor_z_m - 0.3) & (pts[:, 2] <= truck.rail_z_m + 3.0))
+    inside = (
+        (np.abs(local[:, 0]) <= truck.length_m / 2)
+        & (np.abs(local[:, 1]) <= truck.width_m / 2)
+        & (pts[:, 2] >= truck.floor_z_m - 0.3)
+        & (pts[:, 2] <= truck.rail_z_m + 3.0)
+    )
     if not inside.any():
         return np.full(len(spots), truck.floor_z_m)
     lp, z = local[inside], pts[inside, 2]
@@ -1125,37 +1427,66 @@ def bed_load_heights(truck: TruckBed, pts: FloatArray | None, spots: FloatArray,
     return np.where(np.isfinite(h), h, max(float(z.max()), truck.floor_z_m))
 
 
-def _in_bed(truck: TruckBed, base: BasePose, pts_level_xy: FloatArray, margin: float
-            ) -> NDArray[np.bool_]:
+def _in_bed(
+    truck: TruckBed, base: BasePose, pts_level_xy: FloatArray, margin: float
+) -> NDArray[np.bool_]:
     m = level_to_map(base, np.column_stack([pts_level_xy, np.zeros(len(pts_level_xy))]))
     local = truck.pose.to_local(m[:, :2])
-    return ((np.abs(local[:, 0]) <= truck.length_m / 2 - margin + 1e-9)
-            & (np.abs(local[:, 1]) <= truck.width_m / 2 - margin + 1e-9))
+    return (np.abs(local[:, 0]) <= truck.length_m / 2 - margin + 1e-9) & (
+        np.abs(local[:, 1]) <= truck.width_m / 2 - margin + 1e-9
+    )
 
 
-def _truck_target(base: BasePose, model: MachineModel, pts: FloatArray | None, truck: TruckBed,
-                  rail_margin_m: float, margin_m: float, step_m: float) -> DumpTarget:
+def _truck_target(
+    base: BasePose,
+    model: MachineModel,
+    pts: FloatArray | None,
+    truck: TruckBed,
+    rail_margin_m: float,
+    margin_m: float,
+    step_m: float,
+) -> DumpTarget:
     spots = bed_spots(truck, rail_margin_m, step_m)
     heights = bed_load_heights(truck, pts, spots, 0.5 * model.bucket_width_m)
     drops = map_to_level(base, np.column_stack([truck.pose.to_map(spots), heights]))[:, :2]
     pins_xy = _pins_for_drops(model, drops)
     near_end, far_end = _release_span(model, pins_xy)
-    inside = _in_bed(truck, base, near_end, rail_margin_m) & _in_bed(truck, base, far_end,
-                                                                      rail_margin_m)
-    obstacles = with_fresh_heap(obstacle_heights(pts, truck), truck.pose.to_map(spots),
-                                model.bucket_heaped_m3)
-    z_min = np.maximum(sweep_clearance_z(model, base, pins_xy, obstacles, margin_m),
-                       truck.rail_z_m + margin_m - base.z)
+    inside = _in_bed(truck, base, near_end, rail_margin_m) & _in_bed(
+        truck, base, far_end, rail_margin_m
+    )
+    obstacles = with_fresh_heap(
+        obstacle_heights(pts, truck), truck.pose.to_map(spots), model.bucket_heaped_m3
+    )
+    z_min = np.maximum(
+        sweep_clearance_z(model, base, pins_xy, obstacles, margin_m),
+        truck.rail_z_m + margin_m - base.z,
+    )
     z = np.where(inside, lowest_dump_height(model, pins_xy, z_min), np.nan)
     ok = np.isfinite(z)
     if not ok.any():
         d = math.hypot(*map_to_level(base, np.array([[truck.pose.x, truck.pose.y, 0.0]]))[0, :2])
-        why = DUMP_WHY if inside.any() else (f"the load would not land clear of the rails by "
-                                             f"{rail_margin_m:.2f} m from any spot")
-        raise PlanningError(f"truck '{truck.truck_id}': no spot of its bed ({d:.1f} m from the "
-                            f"swing axis, rails at {truck.rail_z_m:.2f} m) is reachable: {why}")
+        why = (
+            DUMP_WHY
+            if inside.any()
+            else (
+                f"the load would not land clear of the rails by {rail_margin_m:.2f} m from any spot"
+            )
+        )
+        raise PlanningError(
+            f"truck '{truck.truck_id}': no spot of its bed ({d:.1f} m from the "
+            f"swing axis, rails at {truck.rail_z_m:.2f} m) is reachable: {why}"
+        )
     # lowest load first; among equals the one nearest the bed centre spreads the load evenly
     key = np.lexsort((np.hypot(spots[:, 0], spots[:, 1]), np.round(heights, 2), ~ok))
     i = int(key[0])
-    return _target(DumpMode.TRUCK, base, model, np.array([*pins_xy[i], z[i]]), drops[i], pts,
-                   truck, float(heights[i]), margin_m)
+    return _target(
+        DumpMode.TRUCK,
+        base,
+        model,
+        np.array([*pins_xy[i], z[i]]),
+        drops[i],
+        pts,
+        truck,
+        float(heights[i]),
+        margin_m,
+    )

@@ -31,7 +31,7 @@ class Footprint:
 
     length_m: float
     width_m: float
-    margin_m: float = 0.0          # extra clearance kept around the rectangle
+    margin_m: float = 0.0  # extra clearance kept around the rectangle
 
     @property
     def disk_count(self) -> int:
@@ -61,18 +61,23 @@ class Footprint:
         c, s = math.cos(h), math.sin(h)
         hl, hw = self.length_m / 2.0 + self.margin_m, self.width_m / 2.0 + self.margin_m
         local = np.array([[-hl, -hw], [hl, -hw], [hl, hw], [-hl, hw]])
-        return np.column_stack([x + c * local[:, 0] - s * local[:, 1],
-                                y + s * local[:, 0] + c * local[:, 1]])
+        return np.column_stack(
+            [x + c * local[:, 0] - s * local[:, 1], y + s * local[:, 0] + c * local[:, 1]]
+        )
 
 
-def as_footprint(footprint: Footprint | tuple[float, float] | None,
-                 margin_m: float = 0.0) -> Footprint | None:
+def as_footprint(
+    footprint: Footprint | tuple[float, float] | None, margin_m: float = 0.0
+) -> Footprint | None:
     if footprint is None or isinstance(footprint, Footprint):
         return footprint
     length_m, width_m = (float(v) for v in footprint)
     if not (length_m > 0.0 and width_m > 0.0):
-        raise InputError("footprint must have a positive length and width", field="footprint",
-                         valid="(length_m, width_m) > 0")
+        raise InputError(
+            "footprint must have a positive length and width",
+            field="footprint",
+            valid="(length_m, width_m) > 0",
+        )
     return Footprint(length_m, width_m, margin_m)
 
 
@@ -90,7 +95,7 @@ class OccupancyGrid:
     occupied: BoolGrid
     footprint: Footprint | None = None
     clearance_m: FloatArray = field(default=None, repr=False)  # type: ignore[arg-type]
-    inflated: BoolGrid = field(default=None, repr=False)        # type: ignore[arg-type]
+    inflated: BoolGrid = field(default=None, repr=False)  # type: ignore[arg-type]
 
     def __post_init__(self) -> None:
         occ = np.ascontiguousarray(self.occupied, dtype=bool)
@@ -122,34 +127,62 @@ class OccupancyGrid:
     # -- construction ----------------------------------------------------------------------
 
     @classmethod
-    def from_occupied(cls, occupied: ArrayLike, *, origin_xy: tuple[float, float] = (0.0, 0.0),
-                      resolution_m: float = 0.25,
-                      footprint: Footprint | tuple[float, float] | None = None,
-                      margin_m: float = 0.0) -> OccupancyGrid:
+    def from_occupied(
+        cls,
+        occupied: ArrayLike,
+        *,
+        origin_xy: tuple[float, float] = (0.0, 0.0),
+        resolution_m: float = 0.25,
+        footprint: Footprint | tuple[float, float] | None = None,
+        margin_m: float = 0.0,
+    ) -> OccupancyGrid:
         """A grid from an obstacle mask (tests, benchmarks, maps from elsewhere)."""
-        return cls(origin_xy, resolution_m, np.asarray(occupied, dtype=bool),
-                   as_footprint(footprint, margin_m))
+        return cls(
+            origin_xy,
+            resolution_m,
+            np.asarray(occupied, dtype=bool),
+            as_footprint(footprint, margin_m),
+        )
 
     @classmethod
-    def from_heightmap(cls, heights_m: ArrayLike, *, origin_xy: tuple[float, float] = (0.0, 0.0),
-                       resolution_m: float = 0.25, ground_z: float | None = 0.0,
-                       max_step_m: float = 0.5, max_slope_deg: float = 20.0,
-                       footprint: Footprint | tuple[float, float] | None = None,
-                       margin_m: float = 0.0, ground_window_m: float = 10.0) -> OccupancyGrid:
+    def from_heightmap(
+        cls,
+        heights_m: ArrayLike,
+        *,
+        origin_xy: tuple[float, float] = (0.0, 0.0),
+        resolution_m: float = 0.25,
+        ground_z: float | None = 0.0,
+        max_step_m: float = 0.5,
+        max_slope_deg: float = 20.0,
+        footprint: Footprint | tuple[float, float] | None = None,
+        margin_m: float = 0.0,
+        ground_window_m: float = 10.0,
+    ) -> OccupancyGrid:
         """A grid from a terrain height map (ny, nx), every cell observed."""
         z = np.asarray(heights_m, dtype=float)
         if z.ndim != 2 or not np.isfinite(z).all():
             raise InputError("height map must be a finite (ny, nx) array", field="heights_m")
         ground = _local_ground(z, resolution_m, ground_z, ground_window_m)
         occ, _, _ = _classify(z, ground, resolution_m, max_step_m, max_slope_deg)
-        return cls.from_occupied(occ, origin_xy=origin_xy, resolution_m=resolution_m,
-                                 footprint=footprint, margin_m=margin_m)
+        return cls.from_occupied(
+            occ,
+            origin_xy=origin_xy,
+            resolution_m=resolution_m,
+            footprint=footprint,
+            margin_m=margin_m,
+        )
 
-    def with_footprint(self, footprint: Footprint | tuple[float, float] | None,
-                       margin_m: float = 0.0) -> OccupancyGrid:
+    def with_footprint(
+        self, footprint: Footprint | tuple[float, float] | None, margin_m: float = 0.0
+    ) -> OccupancyGrid:
         """The same obstacles inflated for another footprint (the distance transform is kept)."""
-        return OccupancyGrid(self.origin_xy, self.resolution_m, self.occupied,
-                             as_footprint(footprint, margin_m), self.clearance_m)
+        return OccupancyGrid(
+            self.origin_xy,
+            self.resolution_m,
+            self.occupied,
+            as_footprint(footprint, margin_m),
+            self.clearance_m,
+        )
 
     # -- geometry --------------------------------------------------------------------------
 
@@ -204,8 +237,11 @@ class OccupancyGrid:
 
     def _require_footprint(self) -> Footprint:
         if self.footprint is None:
-            raise InputError("this occupancy grid has no footprint to check poses with",
-                             field="footprint", valid="(length_m, width_m) of the tracks")
+            raise InputError(
+                "this occupancy grid has no footprint to check poses with",
+                field="footprint",
+                valid="(length_m, width_m) of the tracks",
+            )
         return self.footprint
 
     def disk_centres(self, poses: ArrayLike) -> FloatArray:
@@ -260,13 +296,20 @@ class OccupancyStats:
     ground_z_median_m: float
 
 
-def occupancy_from_points(points_map: ArrayLike, *, origin_xy: tuple[float, float],
-                          size_m: float | tuple[float, float], resolution_m: float = 0.25,
-                          ground_z: float | None = None, max_step_m: float = 0.5,
-                          max_slope_deg: float = 20.0,
-                          footprint: Footprint | tuple[float, float] | None = None,
-                          margin_m: float = 0.0, ground_window_m: float = 10.0,
-                          unknown_is_free: bool = True) -> tuple[OccupancyGrid, OccupancyStats]:
+def occupancy_from_points(
+    points_map: ArrayLike,
+    *,
+    origin_xy: tuple[float, float],
+    size_m: float | tuple[float, float],
+    resolution_m: float = 0.25,
+    ground_z: float | None = None,
+    max_step_m: float = 0.5,
+    max_slope_deg: float = 20.0,
+    footprint: Footprint | tuple[float, float] | None = None,
+    margin_m: float = 0.0,
+    ground_window_m: float = 10.0,
+    unknown_is_free: bool = True,
+) -> tuple[OccupancyGrid, OccupancyStats]:
     """Build an occupancy grid from map-frame points (N, 3).
 
     NaN/inf points are dropped and counted. The local ground is ``ground_z`` when given, else
@@ -284,37 +327,53 @@ def occupancy_from_points(points_map: ArrayLike, *, origin_xy: tuple[float, floa
     iy = np.floor((pts[:, 1] - origin_xy[1]) / resolution_m).astype(np.intp)
     inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
     if not inside.any():
-        raise PlanningError(f"none of the {pts.shape[0]} finite cloud points lies inside the "
-                            f"{sx:g} x {sy:g} m grid at {origin_xy}: no terrain to plan on")
+        raise PlanningError(
+            f"none of the {pts.shape[0]} finite cloud points lies inside the "
+            f"{sx:g} x {sy:g} m grid at {origin_xy}: no terrain to plan on"
+        )
     zmin, zmax, observed = _cell_extremes(iy[inside] * nx + ix[inside], pts[inside, 2], ny, nx)
     zmin, zmax = _fill_unobserved(zmin, observed), _fill_unobserved(zmax, observed)
-    ground = _local_ground(ndimage.median_filter(zmin, size=3), resolution_m, ground_z,
-                           ground_window_m)
+    ground = _local_ground(
+        ndimage.median_filter(zmin, size=3), resolution_m, ground_z, ground_window_m
+    )
     occ, step, slope = _classify(zmax, ground, resolution_m, max_step_m, max_slope_deg)
     step &= observed
     # a slope is only measured between observed cells: unobserved cells copy their nearest
     # observed neighbour, and where two such copies meet (a trench floor's and the ground's in
     # the blind zone round the machine) the copies would make a cliff that is not there
-    slope &= ndimage.binary_erosion(observed, structure=ndimage.generate_binary_structure(2, 1),
-                                    border_value=1)
+    slope &= ndimage.binary_erosion(
+        observed, structure=ndimage.generate_binary_structure(2, 1), border_value=1
+    )
     occ = step | slope if unknown_is_free else step | slope | ~observed
-    grid = OccupancyGrid.from_occupied(occ, origin_xy=origin_xy, resolution_m=resolution_m,
-                                       footprint=footprint, margin_m=margin_m)
-    stats = OccupancyStats(int(inside.sum()), int(dropped), int((~inside).sum()),
-                           int(observed.sum()), int(step.sum()), int(slope.sum()),
-                           int(occ.sum()), float(np.median(ground[observed])))
+    grid = OccupancyGrid.from_occupied(
+        occ, origin_xy=origin_xy, resolution_m=resolution_m, footprint=footprint, margin_m=margin_m
+    )
+    stats = OccupancyStats(
+        int(inside.sum()),
+        int(dropped),
+        int((~inside).sum()),
+        int(observed.sum()),
+        int(step.sum()),
+        int(slope.sum()),
+        int(occ.sum()),
+        float(np.median(ground[observed])),
+    )
     return grid, stats
 
 
 # -- helpers -------------------------------------------------------------------------------------
+
 
 def _as_array(points_map: ArrayLike) -> FloatArray:
     pts = np.asarray(points_map, dtype=float)
     if pts.size == 0:
         return pts.reshape(0, 3)
     if pts.ndim != 2 or pts.shape[1] < 3:
-        raise InputError(f"point cloud has shape {pts.shape}", field="points_map",
-                         valid="an (N, 3) array of map-frame x, y, z")
+        raise InputError(
+            f"point cloud has shape {pts.shape}",
+            field="points_map",
+            valid="an (N, 3) array of map-frame x, y, z",
+        )
     return pts
 
 
@@ -325,13 +384,16 @@ def _finite_points(points_map: ArrayLike) -> FloatArray:
 
 def _empty_message(dropped: int) -> str:
     if dropped:
-        return (f"point cloud has no finite points: all {dropped} were NaN/inf and dropped; "
-                "cannot build an occupancy grid")
+        return (
+            f"point cloud has no finite points: all {dropped} were NaN/inf and dropped; "
+            "cannot build an occupancy grid"
+        )
     return "point cloud is empty: cannot build an occupancy grid (is the LiDAR publishing?)"
 
 
-def _cell_extremes(flat: NDArray[np.intp], z: FloatArray, ny: int,
-                   nx: int) -> tuple[FloatArray, FloatArray, BoolGrid]:
+def _cell_extremes(
+    flat: NDArray[np.intp], z: FloatArray, ny: int, nx: int
+) -> tuple[FloatArray, FloatArray, BoolGrid]:
     zmin = np.full(ny * nx, np.inf)
     zmax = np.full(ny * nx, -np.inf)
     np.minimum.at(zmin, flat, z)
@@ -348,16 +410,22 @@ def _fill_unobserved(values: FloatArray, observed: BoolGrid) -> FloatArray:
     return values[idx[0], idx[1]]
 
 
-def _local_ground(z_low: FloatArray, resolution_m: float, ground_z: float | None,
-                  window_m: float) -> FloatArray:
+def _local_ground(
+    z_low: FloatArray, resolution_m: float, ground_z: float | None, window_m: float
+) -> FloatArray:
     if ground_z is not None:
         return np.full(z_low.shape, float(ground_z))
     size = max(3, round(window_m / resolution_m) | 1)
     return ndimage.grey_opening(z_low, size=(size, size), mode="nearest")
 
 
-def _classify(z_top: FloatArray, ground: FloatArray, resolution_m: float, max_step_m: float,
-              max_slope_deg: float) -> tuple[BoolGrid, BoolGrid, BoolGrid]:
+def _classify(
+    z_top: FloatArray,
+    ground: FloatArray,
+    resolution_m: float,
+    max_step_m: float,
+    max_slope_deg: float,
+) -> tuple[BoolGrid, BoolGrid, BoolGrid]:
     """(occupied, too high above ground, too steep) for a top-surface height map."""
     step = (z_top - ground) > max_step_m
     if min(z_top.shape) >= 2:

@@ -25,42 +25,83 @@ from skills.occupancy import OccupancyGrid
 PLANNERS = ("bitstar", "rrtstar")
 
 
-def ompl_plan(start: Pose2D, goal: Pose2D, grid: OccupancyGrid, *, turning_radius_m: float,
-              reverse_allowed: bool = True, planner: str = "bitstar", time_s: float = 5.0,
-              max_checks: int = 200_000, improve: float = 1.0, seed: int = 1,
-              rrt_range_m: float = 15.0) -> PlannedPath:
+def ompl_plan(
+    start: Pose2D,
+    goal: Pose2D,
+    grid: OccupancyGrid,
+    *,
+    turning_radius_m: float,
+    reverse_allowed: bool = True,
+    planner: str = "bitstar",
+    time_s: float = 5.0,
+    max_checks: int = 200_000,
+    improve: float = 1.0,
+    seed: int = 1,
+    rrt_range_m: float = 15.0,
+) -> PlannedPath:
     """Plan with an OMPL sampling planner; raises ``PlanningError`` when no exact path is found."""
     if planner not in PLANNERS:
-        raise InputError(f"unknown OMPL planner '{planner}'", field="planner",
-                         valid=", ".join(PLANNERS))
+        raise InputError(
+            f"unknown OMPL planner '{planner}'", field="planner", valid=", ".join(PLANNERS)
+        )
     if grid.footprint is None:
-        raise InputError("the occupancy grid has no footprint: build it with footprint=",
-                         field="grid.footprint", valid="(length_m, width_m) of the tracks")
+        raise InputError(
+            "the occupancy grid has no footprint: build it with footprint=",
+            field="grid.footprint",
+            valid="(length_m, width_m) of the tracks",
+        )
     if not turning_radius_m > 0.0:
-        raise InputError(f"turning radius {turning_radius_m} m", field="turning_radius_m",
-                         valid="> 0")
+        raise InputError(
+            f"turning radius {turning_radius_m} m", field="turning_radius_m", valid="> 0"
+        )
     _check_endpoints(start, goal, grid)
     t0 = time.perf_counter()
-    vertices, checks = _solve(start, goal, grid, turning_radius_m, reverse_allowed, planner,
-                              time_s, max_checks, improve, seed, rrt_range_m)
+    vertices, checks = _solve(
+        start,
+        goal,
+        grid,
+        turning_radius_m,
+        reverse_allowed,
+        planner,
+        time_s,
+        max_checks,
+        improve,
+        seed,
+        rrt_range_m,
+    )
     poses, reverse = _densify(vertices, turning_radius_m, reverse_allowed, grid.check_step_m)
     bad = ~grid.footprint_free(poses)
     if bad.any():
         x, y, h = poses[int(np.argmax(bad))]
-        raise PlanningError(f"the OMPL {planner} path touches an obstacle between its checks near "
-                            f"({x:.2f}, {y:.2f}, {math.degrees(h):.0f} deg); try another seed")
+        raise PlanningError(
+            f"the OMPL {planner} path touches an obstacle between its checks near "
+            f"({x:.2f}, {y:.2f}, {math.degrees(h):.0f} deg); try another seed"
+        )
     length = float(np.hypot(*np.diff(poses[:, :2], axis=0).T).sum())
     return PlannedPath(poses, reverse, length, checks, time.perf_counter() - t0, planner)
 
 
-def _solve(start: Pose2D, goal: Pose2D, grid: OccupancyGrid, radius_m: float,
-           reverse_allowed: bool, planner: str, time_s: float, max_checks: int, improve: float,
-           seed: int, rrt_range_m: float) -> tuple[list[tuple[float, float, float]], int]:
+def _solve(
+    start: Pose2D,
+    goal: Pose2D,
+    grid: OccupancyGrid,
+    radius_m: float,
+    reverse_allowed: bool,
+    planner: str,
+    time_s: float,
+    max_checks: int,
+    improve: float,
+    seed: int,
+    rrt_range_m: float,
+) -> tuple[list[tuple[float, float, float]], int]:
     """Run the planner; returns the solution's vertices and the number of state checks."""
     ob, og, ou = ompl_modules()
     _seed(ou, seed)
-    space = (ob.ReedsSheppStateSpace(radius_m) if reverse_allowed  # type: ignore[attr-defined]
-             else ob.DubinsStateSpace(radius_m))  # type: ignore[attr-defined]
+    space = (
+        ob.ReedsSheppStateSpace(radius_m)  # type: ignore[attr-defined]
+        if reverse_allowed
+        else ob.DubinsStateSpace(radius_m)  # type: ignore[attr-defined]
+    )
     x0, y0, x1, y1 = grid.bounds
     bounds = ob.RealVectorBounds(2)  # type: ignore[attr-defined]
     bounds.setLow(0, x0)
@@ -95,17 +136,18 @@ def _solve(start: Pose2D, goal: Pose2D, grid: OccupancyGrid, radius_m: float,
         # the planners publish their solution only when solve() returns: ask for the best cost
         if not first[0] and math.isfinite(algo.bestCost().value()):
             first[0] = checks[0]
-        return checks[0] >= max_checks or (first[0] > 0 and
-                                           checks[0] >= first[0] * (1.0 + improve))
+        return checks[0] >= max_checks or (first[0] > 0 and checks[0] >= first[0] * (1.0 + improve))
 
     stop = ob.plannerOrTerminationCondition(  # type: ignore[attr-defined]
         ob.PlannerTerminationCondition(done),  # type: ignore[attr-defined]
-        ob.timedPlannerTerminationCondition(time_s))  # type: ignore[attr-defined]
+        ob.timedPlannerTerminationCondition(time_s),  # type: ignore[attr-defined]
+    )
     ss.solve(stop)
     if not ss.haveExactSolutionPath():
         raise PlanningError(
             f"no path: OMPL {planner} found no exact solution after {checks[0]} state checks "
-            f"(budget {max_checks} checks, {time_s:g} s); the goal may be unreachable")
+            f"(budget {max_checks} checks, {time_s:g} s); the goal may be unreachable"
+        )
     vertices = [(s.getX(), s.getY(), s.getYaw()) for s in ss.getSolutionPath().getStates()]
     return vertices, checks[0]
 
@@ -119,8 +161,12 @@ def _seed(ou: object, seed: int) -> None:
     ou.setLogLevel(level)  # type: ignore[attr-defined]
 
 
-def _densify(vertices: list[tuple[float, float, float]], radius_m: float, reverse_allowed: bool,
-             step_m: float) -> tuple[np.ndarray, np.ndarray]:
+def _densify(
+    vertices: list[tuple[float, float, float]],
+    radius_m: float,
+    reverse_allowed: bool,
+    step_m: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """Poses every ``step_m`` along the curves joining the vertices, with the exact cusps."""
     parts, flags = [np.asarray([vertices[0]], dtype=float)], [np.zeros(1, dtype=bool)]
     with Curves(radius_m, reverse_allowed) as curves:

@@ -33,9 +33,9 @@ from skills.mrsp import (
     swing_elevation_rad,
 )
 
-SAMPLE_DT_S = 0.01                 # 100 Hz
-LIMIT_USE = 0.95                   # share of each joint's rate / acceleration limit a plan uses
-PathFn = Callable[[FloatArray], FloatArray]      # u (N,) in [0, 1] -> q (N, 4)
+SAMPLE_DT_S = 0.01  # 100 Hz
+LIMIT_USE = 0.95  # share of each joint's rate / acceleration limit a plan uses
+PathFn = Callable[[FloatArray], FloatArray]  # u (N,) in [0, 1] -> q (N, 4)
 
 
 @dataclass(frozen=True)
@@ -49,15 +49,22 @@ class Segment:
 
 # -- IK over level-frame teeth paths --------------------------------------------------------------
 
-def ik_level(model: MachineModel, base: BasePose, teeth_level: FloatArray, pitch_level: FloatArray,
-             swing_ref: float | None = None, what: str = "path") -> FloatArray:
+
+def ik_level(
+    model: MachineModel,
+    base: BasePose,
+    teeth_level: FloatArray,
+    pitch_level: FloatArray,
+    swing_ref: float | None = None,
+    what: str = "path",
+) -> FloatArray:
     """Joints (N, 4) putting the teeth at level-frame points with level-frame pitches.
 
     Raises ``KinematicsError`` naming the first unreachable point.
     """
     pb = level_to_base(base, np.atleast_2d(teeth_level))
     swing = np.arctan2(pb[:, 1], pb[:, 0])
-    if swing_ref is not None:     # the representative nearest the reference, inside the range
+    if swing_ref is not None:  # the representative nearest the reference, inside the range
         swing = _nearest_swing(model, swing, swing_ref)
     pitch_b = np.asarray(pitch_level, float) - swing_elevation_rad(base, swing)
     boom, stick, bucket, ok = planar_inverse(model, np.hypot(pb[:, 0], pb[:, 1]), pb[:, 2], pitch_b)
@@ -66,9 +73,11 @@ def ik_level(model: MachineModel, base: BasePose, teeth_level: FloatArray, pitch
     if not ok.all():
         i = int(np.flatnonzero(~ok)[0])
         x, y, z = np.atleast_2d(teeth_level)[i]
-        raise KinematicsError(f"{what}: teeth target ({x:.2f}, {y:.2f}, {z:.2f}) m (level base "
-                              f"frame) with bucket pitch {math.degrees(float(pitch_b[i])):.0f} deg "
-                              f"is out of the arm's reach or joint ranges")
+        raise KinematicsError(
+            f"{what}: teeth target ({x:.2f}, {y:.2f}, {z:.2f}) m (level base "
+            f"frame) with bucket pitch {math.degrees(float(pitch_b[i])):.0f} deg "
+            f"is out of the arm's reach or joint ranges"
+        )
     return np.stack([swing, boom, stick, bucket], axis=1)
 
 
@@ -87,11 +96,25 @@ def teeth_level(model: MachineModel, base: BasePose, q: ArrayLike) -> tuple[Floa
     return teeth, pitch
 
 
-def cartesian_segment(model: MachineModel, base: BasePose, phase: str, teeth_fn: PathFn,
-                      pitch_fn: PathFn, *, may_cut: bool, swing_ref: float) -> Segment:
+def cartesian_segment(
+    model: MachineModel,
+    base: BasePose,
+    phase: str,
+    teeth_fn: PathFn,
+    pitch_fn: PathFn,
+    *,
+    may_cut: bool,
+    swing_ref: float,
+) -> Segment:
     """A segment whose teeth follow ``teeth_fn(u)`` (level frame) at pitch ``pitch_fn(u)``."""
-    ik_level(model, base, teeth_fn(np.linspace(0, 1, 41)), pitch_fn(np.linspace(0, 1, 41)),
-             swing_ref, phase)       # fail now, with the phase's name, rather than mid-sampling
+    ik_level(
+        model,
+        base,
+        teeth_fn(np.linspace(0, 1, 41)),
+        pitch_fn(np.linspace(0, 1, 41)),
+        swing_ref,
+        phase,
+    )  # fail now, with the phase's name, rather than mid-sampling
 
     def path(u: FloatArray) -> FloatArray:
         return ik_level(model, base, teeth_fn(u), pitch_fn(u), swing_ref, phase)
@@ -115,6 +138,7 @@ def joint_segment(phase: str, q0: ArrayLike, q1: ArrayLike, *, may_cut: bool = F
 
 # -- time parametrisation -------------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class Profile:
     """Rest-to-rest trapezoidal profile of a path parameter from 0 to 1."""
@@ -137,15 +161,18 @@ class Profile:
         ta, T, a = self.t_acc, self.duration_s, self.a_max
         v = a * ta
         t = np.clip(t, 0.0, T)
-        u = np.where(t < ta, 0.5 * a * t * t,
-                     np.where(t <= T - ta, 0.5 * v * ta + v * (t - ta),
-                              1.0 - 0.5 * a * (T - t) ** 2))
+        u = np.where(
+            t < ta,
+            0.5 * a * t * t,
+            np.where(t <= T - ta, 0.5 * v * ta + v * (t - ta), 1.0 - 0.5 * a * (T - t) ** 2),
+        )
         du = np.where(t < ta, a * t, np.where(t <= T - ta, v, a * (T - t)))
         return np.clip(u, 0.0, 1.0), du
 
 
-def segment_profile(model: MachineModel, seg: Segment, n: int = 201, speed: float = 1.0
-                    ) -> Profile | None:
+def segment_profile(
+    model: MachineModel, seg: Segment, n: int = 201, speed: float = 1.0
+) -> Profile | None:
     """The fastest trapezoid in u that keeps every joint inside its limits; None if it stays put.
 
     With q' and q'' the path's derivatives, qdot = q' udot and qddot = q' uddot + q'' udot^2, so
@@ -167,8 +194,14 @@ def segment_profile(model: MachineModel, seg: Segment, n: int = 201, speed: floa
     return Profile(v_max, a_max)
 
 
-def time_parametrize(model: MachineModel, segments: Sequence[Segment], *, label: str = "",
-                     dt_s: float = SAMPLE_DT_S, speed: float = 1.0) -> JointTrajectory:
+def time_parametrize(
+    model: MachineModel,
+    segments: Sequence[Segment],
+    *,
+    label: str = "",
+    dt_s: float = SAMPLE_DT_S,
+    speed: float = 1.0,
+) -> JointTrajectory:
     """Sample the chain of segments at ``dt_s``, each rest-to-rest, phases named per segment.
 
     Consecutive segments of one phase share that phase's sample range. The last sample is the
@@ -196,8 +229,9 @@ def time_parametrize(model: MachineModel, segments: Sequence[Segment], *, label:
         pos[idx] = seg.path(u)
         vel[idx] = _path_derivative(seg.path, u) * du[:, None]
         cut[idx] = seg.may_cut
-    return JointTrajectory(times, pos, vel, _phases([s.phase for s, _ in moving], which), cut,
-                           label)
+    return JointTrajectory(
+        times, pos, vel, _phases([s.phase for s, _ in moving], which), cut, label
+    )
 
 
 def _path_derivative(path: PathFn, u: FloatArray, h: float = 1e-4) -> FloatArray:
@@ -218,13 +252,19 @@ def _phases(names: list[str], which: NDArray[np.int64]) -> tuple[tuple[str, int,
 
 # -- checking -------------------------------------------------------------------------------------
 
-TerrainFn = Callable[[FloatArray], FloatArray]        # map (N, 2) -> ground height (N,)
+TerrainFn = Callable[[FloatArray], FloatArray]  # map (N, 2) -> ground height (N,)
 
 
-def check_trajectory(model: MachineModel, traj: JointTrajectory,
-                     terrain_height_fn: TerrainFn | None = None, *, base: BasePose | None = None,
-                     clearance_m: float = 0.0, rate_tol: float = 1.02, accel_tol: float = 1.10
-                     ) -> None:
+def check_trajectory(
+    model: MachineModel,
+    traj: JointTrajectory,
+    terrain_height_fn: TerrainFn | None = None,
+    *,
+    base: BasePose | None = None,
+    clearance_m: float = 0.0,
+    rate_tol: float = 1.02,
+    accel_tol: float = 1.10,
+) -> None:
     """Raise ``KinematicsError`` / ``PlanningError`` with the reason if ``traj`` must not be sent.
 
     Checks: shapes and finiteness, increasing times, every joint inside its range, rate and
@@ -239,10 +279,12 @@ def check_trajectory(model: MachineModel, traj: JointTrajectory,
         bad = (q < lim.lo_rad - 1e-6) | (q > lim.hi_rad + 1e-6)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise KinematicsError(f"{names}: {name} {math.degrees(q[i]):.1f} deg at "
-                                  f"t={traj.times_s[i]:.2f} s ({traj.phase_at(i)}) is outside "
-                                  f"[{math.degrees(lim.lo_rad):.0f}, "
-                                  f"{math.degrees(lim.hi_rad):.0f}] deg")
+            raise KinematicsError(
+                f"{names}: {name} {math.degrees(q[i]):.1f} deg at "
+                f"t={traj.times_s[i]:.2f} s ({traj.phase_at(i)}) is outside "
+                f"[{math.degrees(lim.lo_rad):.0f}, "
+                f"{math.degrees(lim.hi_rad):.0f}] deg"
+            )
         _check_rate(traj, j, name, lim.rate_rad_s * rate_tol, lim.accel_rad_s2 * accel_tol)
     if terrain_height_fn is not None:
         _check_terrain(model, traj, terrain_height_fn, base, clearance_m)
@@ -251,8 +293,10 @@ def check_trajectory(model: MachineModel, traj: JointTrajectory,
 def _check_shapes(traj: JointTrajectory) -> None:
     t, q, v = traj.times_s, traj.positions_rad, traj.velocities_rad_s
     if q.ndim != 2 or q.shape[1] != 4 or v.shape != q.shape or t.shape != (len(q),) or len(t) < 2:
-        raise PlanningError(f"trajectory arrays must be times (T,), positions and velocities "
-                            f"(T, 4) with T >= 2; got {t.shape}, {q.shape}, {v.shape}")
+        raise PlanningError(
+            f"trajectory arrays must be times (T,), positions and velocities "
+            f"(T, 4) with T >= 2; got {t.shape}, {q.shape}, {v.shape}"
+        )
     if not (np.isfinite(t).all() and np.isfinite(q).all() and np.isfinite(v).all()):
         raise PlanningError("trajectory contains NaN or infinite values")
     if abs(t[0]) > 1e-9 or (np.diff(t) <= 0).any():
@@ -268,19 +312,24 @@ def _check_rate(traj: JointTrajectory, j: int, name: str, rate: float, accel: fl
     speed = np.maximum(np.abs(v[1:]), np.abs(fd))
     if (np.abs(v) > rate).any() or (speed > rate).any():
         i = int(np.argmax(np.maximum(np.abs(v[1:]), speed)))
-        raise KinematicsError(f"{traj.label or 'trajectory'}: {name} moves at "
-                              f"{math.degrees(float(speed[i])):.1f} deg/s at t={t[i]:.2f} s "
-                              f"({traj.phase_at(i)}), limit {math.degrees(rate):.1f} deg/s")
+        raise KinematicsError(
+            f"{traj.label or 'trajectory'}: {name} moves at "
+            f"{math.degrees(float(speed[i])):.1f} deg/s at t={t[i]:.2f} s "
+            f"({traj.phase_at(i)}), limit {math.degrees(rate):.1f} deg/s"
+        )
     acc = np.abs(np.diff(v) / np.diff(t))
     if (acc > accel).any():
         i = int(np.argmax(acc))
-        raise KinematicsError(f"{traj.label or 'trajectory'}: {name} accelerates at "
-                              f"{math.degrees(float(acc[i])):.0f} deg/s^2 at t={t[i]:.2f} s "
-                              f"({traj.phase_at(i)}), limit {math.degrees(accel):.0f} deg/s^2")
+        raise KinematicsError(
+            f"{traj.label or 'trajectory'}: {name} accelerates at "
+            f"{math.degrees(float(acc[i])):.0f} deg/s^2 at t={t[i]:.2f} s "
+            f"({traj.phase_at(i)}), limit {math.degrees(accel):.0f} deg/s^2"
+        )
 
 
-def arm_points_map(model: MachineModel, q: FloatArray, base: BasePose | None
-                   ) -> tuple[FloatArray, FloatArray]:
+def arm_points_map(
+    model: MachineModel, q: FloatArray, base: BasePose | None
+) -> tuple[FloatArray, FloatArray]:
     """Teeth and bucket-pin positions (T, 3) in the map (base_link if ``base`` is None)."""
     r, z, p = planar_forward(model, q[:, 1], q[:, 2], q[:, 3])
     c, s = np.cos(q[:, 0]), np.sin(q[:, 0])
@@ -289,12 +338,19 @@ def arm_points_map(model: MachineModel, q: FloatArray, base: BasePose | None
     pin = np.stack([rp * c, rp * s, zp], axis=1)
     if base is None:
         return teeth, pin
-    return (level_to_map(base, base_to_level(base, teeth)),
-            level_to_map(base, base_to_level(base, pin)))
+    return (
+        level_to_map(base, base_to_level(base, teeth)),
+        level_to_map(base, base_to_level(base, pin)),
+    )
 
 
-def _check_terrain(model: MachineModel, traj: JointTrajectory, terrain: TerrainFn,
-                   base: BasePose | None, clearance_m: float) -> None:
+def _check_terrain(
+    model: MachineModel,
+    traj: JointTrajectory,
+    terrain: TerrainFn,
+    base: BasePose | None,
+    clearance_m: float,
+) -> None:
     cut = traj.may_cut if traj.may_cut is not None else np.zeros(len(traj.times_s), bool)
     idx = np.flatnonzero(~cut)
     if not len(idx):
@@ -306,32 +362,45 @@ def _check_terrain(model: MachineModel, traj: JointTrajectory, terrain: TerrainF
         if low.any():
             k = int(np.flatnonzero(low)[0])
             i = int(idx[k])
-            raise PlanningError(f"{traj.label or 'trajectory'}: {label} {pts[k, 2]:.2f} m under "
-                                f"the terrain ({ground[k]:.2f} m) at t={traj.times_s[i]:.2f} s "
-                                f"in phase '{traj.phase_at(i)}', where it may not cut")
+            raise PlanningError(
+                f"{traj.label or 'trajectory'}: {label} {pts[k, 2]:.2f} m under "
+                f"the terrain ({ground[k]:.2f} m) at t={traj.times_s[i]:.2f} s "
+                f"in phase '{traj.phase_at(i)}', where it may not cut"
+            )
 
 
-def _pin_frame(model: MachineModel, base: BasePose, pin_level: FloatArray
-               ) -> tuple[FloatArray, float, float]:
+def _pin_frame(
+    model: MachineModel, base: BasePose, pin_level: FloatArray
+) -> tuple[FloatArray, float, float]:
     pin_b = level_to_base(base, pin_level[None, :])[0]
     sw = math.atan2(pin_b[1], pin_b[0])
     return pin_b, sw, float(swing_elevation_rad(base, sw))
 
 
-def teeth_for_pin(model: MachineModel, base: BasePose, pin_level: FloatArray,
-                  pitch_level: float) -> FloatArray:
+def teeth_for_pin(
+    model: MachineModel, base: BasePose, pin_level: FloatArray, pitch_level: float
+) -> FloatArray:
     """Teeth (level frame) with the bucket pin at ``pin_level`` and the given level pitch."""
     pin_b, sw, e = _pin_frame(model, base, pin_level)
     th = pitch_level - e
     r = math.hypot(pin_b[0], pin_b[1]) + model.bucket_m * math.cos(th)
-    teeth_b = np.array([r * math.cos(sw), r * math.sin(sw),
-                        pin_b[2] + model.bucket_m * math.sin(th)])
+    teeth_b = np.array(
+        [r * math.cos(sw), r * math.sin(sw), pin_b[2] + model.bucket_m * math.sin(th)]
+    )
     return base_to_level(base, teeth_b[None, :])[0]
 
 
-def bucket_rotation(model: MachineModel, base: BasePose, phase: str, pin_level: FloatArray,
-                    pitch_from: float, pitch_to: float, *, may_cut: bool, swing_ref: float
-                    ) -> Segment:
+def bucket_rotation(
+    model: MachineModel,
+    base: BasePose,
+    phase: str,
+    pin_level: FloatArray,
+    pitch_from: float,
+    pitch_to: float,
+    *,
+    may_cut: bool,
+    swing_ref: float,
+) -> Segment:
     """Turn the bucket about its pin, held still in ``base_link`` (only the bucket joint moves),
     between two level-frame pitches."""
     pin_b, sw, e = _pin_frame(model, base, pin_level)
@@ -344,11 +413,19 @@ def bucket_rotation(model: MachineModel, base: BasePose, phase: str, pin_level: 
         tb = np.stack([r * math.cos(sw), r * math.sin(sw), pin_b[2] + L * np.sin(th)], axis=1)
         return base_to_level(base, tb)
 
-    return cartesian_segment(model, base, phase, teeth, ramp_fn(pitch_from, pitch_to),
-                             may_cut=may_cut, swing_ref=swing_ref)
+    return cartesian_segment(
+        model,
+        base,
+        phase,
+        teeth,
+        ramp_fn(pitch_from, pitch_to),
+        may_cut=may_cut,
+        swing_ref=swing_ref,
+    )
 
 
 # -- dig ------------------------------------------------------------------------------------------
+
 
 def _joints(joints_now: object, model: MachineModel) -> FloatArray:
     """The measured joints as an array, nudged into their ranges (encoder noise can put a joint
@@ -356,8 +433,9 @@ def _joints(joints_now: object, model: MachineModel) -> FloatArray:
     q = getattr(joints_now, "position_rad", joints_now)
     arr = np.asarray(q, dtype=float).reshape(-1)
     if arr.shape != (4,) or not np.isfinite(arr).all():
-        raise PlanningError(f"current joints must be 4 finite angles (swing, boom, stick, "
-                            f"bucket), got {q!r}")
+        raise PlanningError(
+            f"current joints must be 4 finite angles (swing, boom, stick, bucket), got {q!r}"
+        )
     lo = np.array([model.joint(j).lo_rad for j in JOINTS])
     hi = np.array([model.joint(j).hi_rad for j in JOINTS])
     return np.clip(arr, lo, hi)
@@ -372,9 +450,15 @@ def _cyl(swing: float, r: float, z: float) -> FloatArray:
     return np.array([r * math.cos(swing), r * math.sin(swing), z])
 
 
-def transfer_segments(model: MachineModel, base: BasePose, q_now: FloatArray, phase: str,
-                      dest_level: FloatArray, dest_pitch: float, travel_z: float
-                      ) -> tuple[list[Segment], FloatArray]:
+def transfer_segments(
+    model: MachineModel,
+    base: BasePose,
+    q_now: FloatArray,
+    phase: str,
+    dest_level: FloatArray,
+    dest_pitch: float,
+    travel_z: float,
+) -> tuple[list[Segment], FloatArray]:
     """Raise the teeth to ``travel_z`` (if lower), then move (cylindrical interpolation of swing,
     radius, height and pitch) to ``dest_level`` at ``travel_z``, descending on the way if the teeth
     started higher; returns the segments and the end joints.
@@ -387,41 +471,45 @@ def transfer_segments(model: MachineModel, base: BasePose, q_now: FloatArray, ph
     swing_now = float(q_now[0])
     segs: list[Segment] = []
     q = q_now
-    z_start = max(travel_z, float(teeth[2]))      # higher already: descend on the way
+    z_start = max(travel_z, float(teeth[2]))  # higher already: descend on the way
     if travel_z > teeth[2] + 1e-6:
         top = _reachable_above(model, base, teeth, travel_z, pitch, swing_now)
-        segs.append(_cartesian_or_joint(model, base, phase, q, teeth, top, pitch, pitch,
-                                        swing_now))
+        segs.append(_cartesian_or_joint(model, base, phase, q, teeth, top, pitch, pitch, swing_now))
         q = segs[-1].path(np.array([1.0]))[0]
         teeth = top
     sw0, r0 = math.atan2(teeth[1], teeth[0]), math.hypot(teeth[0], teeth[1])
-    sw1 = float(_nearest_swing(model, np.array([math.atan2(dest_level[1], dest_level[0])]),
-                               swing_now)[0])
+    sw1 = float(
+        _nearest_swing(model, np.array([math.atan2(dest_level[1], dest_level[0])]), swing_now)[0]
+    )
     r1 = math.hypot(dest_level[0], dest_level[1])
     sw0 = float(_nearest_swing(model, np.array([sw0]), swing_now)[0])
 
     def cyl(u: FloatArray) -> FloatArray:
         sw, r = sw0 + u * (sw1 - sw0), r0 + u * (r1 - r0)
-        return np.stack([r * np.cos(sw), r * np.sin(sw), z_start + u * (travel_z - z_start)],
-                        axis=1)
+        return np.stack(
+            [r * np.cos(sw), r * np.sin(sw), z_start + u * (travel_z - z_start)], axis=1
+        )
 
     seg = _try_cartesian(model, base, phase, cyl, ramp_fn(pitch, dest_pitch), swing_now)
     if seg is None or not np.allclose(seg.path(np.array([0.0]))[0], q, atol=1e-5):
-        q_end = ik_level(model, base, cyl(np.array([1.0])), np.array([dest_pitch]), swing_now,
-                         phase)[0]
+        q_end = ik_level(
+            model, base, cyl(np.array([1.0])), np.array([dest_pitch]), swing_now, phase
+        )[0]
         seg = joint_segment(phase, q, q_end)
     segs.append(seg)
     return segs, seg.path(np.array([1.0]))[0]
 
 
-def _reachable_above(model: MachineModel, base: BasePose, teeth: FloatArray, z: float,
-                     pitch: float, swing_ref: float) -> FloatArray:
+def _reachable_above(
+    model: MachineModel, base: BasePose, teeth: FloatArray, z: float, pitch: float, swing_ref: float
+) -> FloatArray:
     """The point at height ``z`` above ``teeth``, or the nearest radius where the arm reaches
     ``z`` with this pitch (close to the machine the arm cannot lift straight up)."""
     sw = math.atan2(teeth[1], teeth[0])
     r0 = math.hypot(teeth[0], teeth[1])
-    rs = r0 + np.concatenate([[0.0], np.repeat(np.arange(0.1, 6.01, 0.1), 2) *
-                              np.tile([1.0, -1.0], 60)])
+    rs = r0 + np.concatenate(
+        [[0.0], np.repeat(np.arange(0.1, 6.01, 0.1), 2) * np.tile([1.0, -1.0], 60)]
+    )
     rs = rs[rs > 0.5]
     pts = np.stack([rs * math.cos(sw), rs * math.sin(sw), np.full_like(rs, z)], axis=1)
     for p in pts:
@@ -430,22 +518,40 @@ def _reachable_above(model: MachineModel, base: BasePose, teeth: FloatArray, z: 
             return p
         except KinematicsError:
             continue
-    raise KinematicsError(f"cannot lift the teeth to {z:.2f} m (level base frame) at any radius "
-                          f"with bucket pitch {math.degrees(pitch):.0f} deg")
+    raise KinematicsError(
+        f"cannot lift the teeth to {z:.2f} m (level base frame) at any radius "
+        f"with bucket pitch {math.degrees(pitch):.0f} deg"
+    )
 
 
-def _try_cartesian(model: MachineModel, base: BasePose, phase: str, teeth_fn: PathFn,
-                   pitch_fn: PathFn, swing_ref: float, may_cut: bool = False) -> Segment | None:
+def _try_cartesian(
+    model: MachineModel,
+    base: BasePose,
+    phase: str,
+    teeth_fn: PathFn,
+    pitch_fn: PathFn,
+    swing_ref: float,
+    may_cut: bool = False,
+) -> Segment | None:
     try:
-        return cartesian_segment(model, base, phase, teeth_fn, pitch_fn, may_cut=may_cut,
-                                 swing_ref=swing_ref)
+        return cartesian_segment(
+            model, base, phase, teeth_fn, pitch_fn, may_cut=may_cut, swing_ref=swing_ref
+        )
     except KinematicsError:
         return None
 
 
-def _cartesian_or_joint(model: MachineModel, base: BasePose, phase: str, q_from: FloatArray,
-                        a: FloatArray, b: FloatArray, pitch_a: float, pitch_b: float,
-                        swing_ref: float) -> Segment:
+def _cartesian_or_joint(
+    model: MachineModel,
+    base: BasePose,
+    phase: str,
+    q_from: FloatArray,
+    a: FloatArray,
+    b: FloatArray,
+    pitch_a: float,
+    pitch_b: float,
+    swing_ref: float,
+) -> Segment:
     seg = _try_cartesian(model, base, phase, line_fn(a, b), ramp_fn(pitch_a, pitch_b), swing_ref)
     if seg is not None and np.allclose(seg.path(np.array([0.0]))[0], q_from, atol=1e-5):
         return seg
@@ -453,9 +559,16 @@ def _cartesian_or_joint(model: MachineModel, base: BasePose, phase: str, q_from:
     return joint_segment(phase, q_from, q_end)
 
 
-def dig_trajectory(model: MachineModel, params: DigParams, base: BasePose, joints_now: object,
-                   *, travel_z_b: float | None = None, lift_m: float = 0.5,
-                   speed: float = 1.0) -> JointTrajectory:
+def dig_trajectory(
+    model: MachineModel,
+    params: DigParams,
+    base: BasePose,
+    joints_now: object,
+    *,
+    travel_z_b: float | None = None,
+    lift_m: float = 0.5,
+    speed: float = 1.0,
+) -> JointTrajectory:
     """Approach above the attack point, penetrate, drag, curl level, lift (paper 4.1.2, 4.3).
 
     The teeth travel at ``travel_z_b`` (level frame; default: the plan's, clear of the region's
@@ -470,19 +583,27 @@ def dig_trajectory(model: MachineModel, params: DigParams, base: BasePose, joint
     clear = params.clear_z_b if math.isfinite(params.clear_z_b) else p0[1] + 0.5
     clear = max(clear, p0[1])
     travel = max(clear, params.travel_z_b if travel_z_b is None else travel_z_b)
-    segs, q = transfer_segments(model, base, q_now, "approach", _cyl(sw, p0[0], travel),
-                                params.attack_pitch_rad, travel)
+    segs, q = transfer_segments(
+        model, base, q_now, "approach", _cyl(sw, p0[0], travel), params.attack_pitch_rad, travel
+    )
     swing_ref = float(q[0])
 
     def cart(phase: str, teeth_fn: PathFn, pitch_fn: PathFn, cut: bool) -> None:
-        segs.append(cartesian_segment(model, base, phase, teeth_fn, pitch_fn, may_cut=cut,
-                                      swing_ref=swing_ref))
+        segs.append(
+            cartesian_segment(
+                model, base, phase, teeth_fn, pitch_fn, may_cut=cut, swing_ref=swing_ref
+            )
+        )
 
     ap = params.attack_pitch_rad
     dp = params.drag_pitch_rad
     if travel > clear + 1e-6:
-        cart("approach", line_fn(_cyl(sw, p0[0], travel), _cyl(sw, p0[0], clear)),
-             ramp_fn(ap, ap), False)
+        cart(
+            "approach",
+            line_fn(_cyl(sw, p0[0], travel), _cyl(sw, p0[0], clear)),
+            ramp_fn(ap, ap),
+            False,
+        )
     if clear > p0[1] + 1e-6:
         cart("penetrate", line_fn(_cyl(sw, p0[0], clear), _cyl(sw, *p0)), ramp_fn(ap, ap), True)
     cart("penetrate", line_fn(_cyl(sw, *p0), _cyl(sw, *p1)), ramp_fn(ap, dp), True)
@@ -490,8 +611,9 @@ def dig_trajectory(model: MachineModel, params: DigParams, base: BasePose, joint
 
     q_drag = segs[-1].path(np.array([1.0]))[0]
     pin_l = base_to_level(base, forward(model, q_drag).bucket_pin[None, :])[0]
-    curl = bucket_rotation(model, base, "curl", pin_l, dp, CURLED_PITCH_RAD, may_cut=True,
-                           swing_ref=swing_ref)
+    curl = bucket_rotation(
+        model, base, "curl", pin_l, dp, CURLED_PITCH_RAD, may_cut=True, swing_ref=swing_ref
+    )
     segs.append(curl)
     end = teeth_level(model, base, curl.path(np.array([1.0]))[0])[0]
     top = np.array([end[0], end[1], max(clear, end[2]) + lift_m])
@@ -503,9 +625,17 @@ def dig_trajectory(model: MachineModel, params: DigParams, base: BasePose, joint
 
 # -- dump -----------------------------------------------------------------------------------------
 
-def dump_trajectory(model: MachineModel, target: DumpTarget, base: BasePose, joints_now: object,
-                    *, clearance_z_m: float | None = None, return_swing_rad: float | None = None,
-                    speed: float = 1.0) -> JointTrajectory:
+
+def dump_trajectory(
+    model: MachineModel,
+    target: DumpTarget,
+    base: BasePose,
+    joints_now: object,
+    *,
+    clearance_z_m: float | None = None,
+    return_swing_rad: float | None = None,
+    speed: float = 1.0,
+) -> JointTrajectory:
     """Lift to the clearance, swing to the target, open the bucket, swing back (paper 4.3).
 
     The bucket stays curled level (the load cannot leak) until it opens with its pin fixed at the
@@ -531,25 +661,45 @@ def dump_trajectory(model: MachineModel, target: DumpTarget, base: BasePose, joi
     swing_ref = float(q[0])
     up = teeth_level(model, base, q)[0]
     if up[2] > target.z_b + 1e-6:
-        segs.append(cartesian_segment(model, base, "swing", line_fn(up, curled_teeth),
-                                      ramp_fn(CURLED_PITCH_RAD, CURLED_PITCH_RAD), may_cut=False,
-                                      swing_ref=swing_ref))
+        segs.append(
+            cartesian_segment(
+                model,
+                base,
+                "swing",
+                line_fn(up, curled_teeth),
+                ramp_fn(CURLED_PITCH_RAD, CURLED_PITCH_RAD),
+                may_cut=False,
+                swing_ref=swing_ref,
+            )
+        )
 
-    segs_open = bucket_rotation(model, base, "open", pin, CURLED_PITCH_RAD,
-                                target.open_pitch_rad, may_cut=False, swing_ref=swing_ref)
+    segs_open = bucket_rotation(
+        model,
+        base,
+        "open",
+        pin,
+        CURLED_PITCH_RAD,
+        target.open_pitch_rad,
+        may_cut=False,
+        swing_ref=swing_ref,
+    )
     segs.append(segs_open)
     if target.truck_id is not None:
         # back the same way (pin fixed) so the teeth stay clear of the rails, then swing back
-        segs.append(Segment("return", lambda u: segs_open.path(1.0 - np.asarray(u, float)),
-                            False))
+        segs.append(Segment("return", lambda u: segs_open.path(1.0 - np.asarray(u, float)), False))
         q_back = segs_open.path(np.array([0.0]))[0]
-    else:   # no rails over a spoil heap: the bucket curls on the way back
+    else:  # no rails over a spoil heap: the bucket curls on the way back
         q_back = segs_open.path(np.array([1.0]))[0]
     back = swing0 if return_swing_rad is None else return_swing_rad
-    segs += transfer_segments(model, base, q_back, "return",
-                              _cyl(back, target.radius_m - model.bucket_m, travel),
-                              CURLED_PITCH_RAD,
-                              travel)[0]
+    segs += transfer_segments(
+        model,
+        base,
+        q_back,
+        "return",
+        _cyl(back, target.radius_m - model.bucket_m, travel),
+        CURLED_PITCH_RAD,
+        travel,
+    )[0]
     traj = time_parametrize(model, segs, label="dump", speed=speed)
     check_trajectory(model, traj)
     return traj

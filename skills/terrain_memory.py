@@ -33,26 +33,28 @@ CARVE_TOLERANCE_M = 0.05
 
 
 class TerrainMemory:
-    def __init__(self, polygon_map: ArrayLike, *, resolution_m: float = 0.1,
-                 margin_m: float = 0.5) -> None:
+    def __init__(
+        self, polygon_map: ArrayLike, *, resolution_m: float = 0.1, margin_m: float = 0.5
+    ) -> None:
         poly = np.asarray(polygon_map, dtype=float)
         lo = poly.min(axis=0) - margin_m
         hi = poly.max(axis=0) + margin_m
         self.res = float(resolution_m)
         self.origin = lo
-        self.shape = (math.ceil((hi[1] - lo[1]) / self.res),
-                      math.ceil((hi[0] - lo[0]) / self.res))
+        self.shape = (math.ceil((hi[1] - lo[1]) / self.res), math.ceil((hi[0] - lo[0]) / self.res))
         self.heights = np.full(self.shape, np.nan)
-        self.carved = np.full(self.shape, np.inf)     # lowest height the bucket cut each cell to
+        self.carved = np.full(self.shape, np.inf)  # lowest height the bucket cut each cell to
         ys = lo[1] + (np.arange(self.shape[0]) + 0.5) * self.res
         xs = lo[0] + (np.arange(self.shape[1]) + 0.5) * self.res
         gx, gy = np.meshgrid(xs, ys)
         self.centres = np.stack([gx, gy], axis=-1)
-        self.inside = points_in_convex(self.centres.reshape(-1, 2), _ccw(poly),
-                                       tol=margin_m).reshape(self.shape)
+        self.inside = points_in_convex(
+            self.centres.reshape(-1, 2), _ccw(poly), tol=margin_m
+        ).reshape(self.shape)
 
-    def _cells(self, xy: FloatArray
-               ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
+    def _cells(
+        self, xy: FloatArray
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
         ix = np.floor((xy[:, 0] - self.origin[0]) / self.res).astype(np.int64)
         iy = np.floor((xy[:, 1] - self.origin[1]) / self.res).astype(np.int64)
         ok = (ix >= 0) & (iy >= 0) & (ix < self.shape[1]) & (iy < self.shape[0])
@@ -121,8 +123,9 @@ class TerrainMemory:
             carved += take
         return carved
 
-    def _strip(self, a: FloatArray, b: FloatArray, half_w: float
-               ) -> tuple[tuple[slice, slice], NDArray[np.bool_], FloatArray, FloatArray] | None:
+    def _strip(
+        self, a: FloatArray, b: FloatArray, half_w: float
+    ) -> tuple[tuple[slice, slice], NDArray[np.bool_], FloatArray, FloatArray] | None:
         d = b[:2] - a[:2]
         length = math.hypot(d[0], d[1])
         if length < 1e-9:

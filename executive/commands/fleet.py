@@ -39,9 +39,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     from executive.observers.options import add_observer_options
 
     add_observer_options(s, origin=False)  # --record, --mavlink (docs/recording.md, mavlink.md)
-    s.add_argument("--real-time-factor", type=float, metavar="X",
-                   help="pace the shift to X simulated seconds per wall second (a ground "
-                        "station watching it live); default as fast as it runs")
+    s.add_argument(
+        "--real-time-factor",
+        type=float,
+        metavar="X",
+        help="pace the shift to X simulated seconds per wall second (a ground "
+        "station watching it live); default as fast as it runs",
+    )
     s.set_defaults(func=run_simulate)
     w = fsub.add_parser("sweep", help="production against fleet size, with the knee marked")
     _common(w)
@@ -125,9 +129,14 @@ def run_simulate(args: argparse.Namespace) -> int:
 
     observers = fleet_observers(args, site)
     if observers or args.real_time_factor is not None:  # schedule fidelity only, for now
-        result = simulate_observed(site, observers, mode=args.mode, out_dir=out,
-                                   tick_s=0.2 if args.mavlink else 1.0,
-                                   real_time_factor=_positive(args.real_time_factor))
+        result = simulate_observed(
+            site,
+            observers,
+            mode=args.mode,
+            out_dir=out,
+            tick_s=0.2 if args.mavlink else 1.0,
+            real_time_factor=_positive(args.real_time_factor),
+        )
     elif args.mode == "full":
         result = simulate_full_mode(site, out, resolution_m=args.resolution)
     else:
@@ -196,8 +205,11 @@ class _SimClock:
 
 def _positive(x: float | None) -> float | None:
     if x is not None and not (x > 0 and x < float("inf")):
-        raise InputError(f"--real-time-factor {x:g} is not a pace", field="--real-time-factor",
-                         valid="a number > 0, e.g. 60 (a minute per second)")
+        raise InputError(
+            f"--real-time-factor {x:g} is not a pace",
+            field="--real-time-factor",
+            valid="a number > 0, e.g. 60 (a minute per second)",
+        )
     return x
 
 

@@ -21,12 +21,18 @@ from executive.recording import RecordingSummary, read_messages, read_summary
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("replay", help="summarise an MCAP recording and redraw its report",
-                       description="Print the topics, message counts and duration of a recording "
-                                   "made with --record, and optionally redraw its report.")
+    p = sub.add_parser(
+        "replay",
+        help="summarise an MCAP recording and redraw its report",
+        description="Print the topics, message counts and duration of a recording "
+        "made with --record, and optionally redraw its report.",
+    )
     p.add_argument("recording", metavar="FILE.mcap")
-    p.add_argument("--report", metavar="DIR",
-                   help="write terrain, trajectory and tree-status PNGs and JSON here")
+    p.add_argument(
+        "--report",
+        metavar="DIR",
+        help="write terrain, trajectory and tree-status PNGs and JSON here",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=run)
 
@@ -44,11 +50,17 @@ def run(args: argparse.Namespace) -> int:
 
 
 def summary_dict(s: RecordingSummary) -> dict[str, Any]:
-    return {"file": str(s.path), "profile": s.profile, "bytes": s.size_bytes,
-            "start_s": s.start_s, "end_s": s.end_s, "duration_s": s.duration_s,
-            "messages": s.messages, "metadata": s.metadata,
-            "topics": [{"topic": t.topic, "type": t.type_name, "count": t.count}
-                       for t in s.topics]}
+    return {
+        "file": str(s.path),
+        "profile": s.profile,
+        "bytes": s.size_bytes,
+        "start_s": s.start_s,
+        "end_s": s.end_s,
+        "duration_s": s.duration_s,
+        "messages": s.messages,
+        "metadata": s.metadata,
+        "topics": [{"topic": t.topic, "type": t.type_name, "count": t.count} for t in s.topics],
+    }
 
 
 def print_summary(s: RecordingSummary) -> None:
@@ -56,9 +68,11 @@ def print_summary(s: RecordingSummary) -> None:
     from rich.table import Table
 
     console = Console()
-    console.print(f"[bold]{s.path}[/bold]: profile {s.profile or '-'}, "
-                  f"{s.size_bytes / 1e6:.2f} MB, {s.messages} messages over "
-                  f"{s.duration_s:.2f} s ({s.start_s:.2f} -> {s.end_s:.2f} s)")
+    console.print(
+        f"[bold]{s.path}[/bold]: profile {s.profile or '-'}, "
+        f"{s.size_bytes / 1e6:.2f} MB, {s.messages} messages over "
+        f"{s.duration_s:.2f} s ({s.start_s:.2f} -> {s.end_s:.2f} s)"
+    )
     table = Table()
     for col in ("topic", "type", "count", "rate [Hz]"):
         table.add_column(col, justify="right" if col in ("count", "rate [Hz]") else "left")
@@ -77,15 +91,24 @@ _TRUCK = re.compile(r"^/site/trucks/(?P<id>[^/]+)/pose$")
 _STATUS = re.compile(r"^/(?P<id>[^/]+)/tree/status$")
 
 
-def draw_report(recording: str | Path, out_dir: str | Path,
-                summary: RecordingSummary | None = None) -> list[Path]:
+def draw_report(
+    recording: str | Path, out_dir: str | Path, summary: RecordingSummary | None = None
+) -> list[Path]:
     """Redraw a run's report from its recording; returns the files written."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary = summary or read_summary(recording)
-    wanted = [t.topic for t in summary.topics if t.topic == "/site/terrain" or t.topic ==
-              "/site/kpis" or _POSE.match(t.topic) or _TRUCK.match(t.topic) or
-              _STATUS.match(t.topic) or _LOAD.match(t.topic) or _META.match(t.topic)]
+    wanted = [
+        t.topic
+        for t in summary.topics
+        if t.topic == "/site/terrain"
+        or t.topic == "/site/kpis"
+        or _POSE.match(t.topic)
+        or _TRUCK.match(t.topic)
+        or _STATUS.match(t.topic)
+        or _LOAD.match(t.topic)
+        or _META.match(t.topic)
+    ]
     data = _collect(recording, wanted)
     written = [out / "summary.json"]
     (out / "summary.json").write_text(json.dumps(summary_dict(summary), indent=2) + "\n")
@@ -141,19 +164,29 @@ def _collect(recording: str | Path, topics: list[str]) -> dict[str, Any]:
         elif m := _STATUS.match(topic):
             status[m.group("id")].append((t, cv.json_from_msg(msg)))
     grids = [(t, cv.grid_from_cloud(msg)) for t, msg in terrain]
-    return {"terrain": grids, "tracks": dict(tracks), "status": dict(status), "kpis": kpis,
-            "loads": dict(loads), "dumps": dict(dumps)}
+    return {
+        "terrain": grids,
+        "tracks": dict(tracks),
+        "status": dict(status),
+        "kpis": kpis,
+        "loads": dict(loads),
+        "dumps": dict(dumps),
+    }
 
 
-def cycle_loads(loads: dict[str, list[tuple[float, float]]],
-                dumps: dict[str, list[float]]) -> dict[str, list[tuple[float, float]]]:
+def cycle_loads(
+    loads: dict[str, list[tuple[float, float]]], dumps: dict[str, list[float]]
+) -> dict[str, list[tuple[float, float]]]:
     """Per excavator, (time, bucket load m3) as each dump started: the cycle's dig result."""
     out: dict[str, list[tuple[float, float]]] = {}
     for exc, starts in dumps.items():
         series = loads.get(exc, [])
         times = np.array([t for t, _ in series])
-        out[exc] = [(t, series[int(np.searchsorted(times, t, side="right")) - 1][1])
-                    for t in starts if len(times) and times[0] <= t]
+        out[exc] = [
+            (t, series[int(np.searchsorted(times, t, side="right")) - 1][1])
+            for t in starts
+            if len(times) and times[0] <= t
+        ]
     return out
 
 
@@ -164,8 +197,9 @@ def _plot_fill(loads: list[tuple[float, float]], machine: str, path: Path) -> Pa
     from skills.catalogue import get_machine
 
     heaped = get_machine(machine).bucket_heaped_m3
-    records = RunRecords(cycles=[CycleRecord("", t, load_m3=v, fill_ratio=v / heaped)
-                                 for t, v in loads])
+    records = RunRecords(
+        cycles=[CycleRecord("", t, load_m3=v, fill_ratio=v / heaped) for t, v in loads]
+    )
     return plot_fill(records, heaped, path)
 
 
@@ -184,8 +218,10 @@ def _plot_terrain(grids: list[tuple[float, Any]], path: Path) -> Path:
     extent = (origin[0], origin[0] + h0.shape[1] * res, origin[1], origin[1] + h0.shape[0] * res)
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.8), dpi=100, constrained_layout=True)
     lo, hi = np.nanmin([np.nanmin(h0), np.nanmin(h1)]), np.nanmax([np.nanmax(h0), np.nanmax(h1)])
-    for ax, h, title in ((axes[0], h0, f"before (t = {t0:.0f} s)"),
-                         (axes[1], h1, f"after (t = {t1:.0f} s)")):
+    for ax, h, title in (
+        (axes[0], h0, f"before (t = {t0:.0f} s)"),
+        (axes[1], h1, f"after (t = {t1:.0f} s)"),
+    ):
         im = ax.imshow(h, origin="lower", extent=extent, cmap="terrain", vmin=lo, vmax=hi)
         ax.set_title(title)
         ax.set_xlabel("x [m]")
@@ -208,7 +244,7 @@ def _plot_tracks(tracks: dict[str, list[tuple[float, float]]], path: Path) -> Pa
     for name, pts in sorted(tracks.items()):
         xy = np.asarray(pts)
         style = "--" if name.startswith("truck") else "-"
-        line, = ax.plot(xy[:, 0], xy[:, 1], style, lw=1.5, label=name)
+        (line,) = ax.plot(xy[:, 0], xy[:, 1], style, lw=1.5, label=name)
         ax.plot(*xy[0], "o", color=line.get_color())
         ax.plot(*xy[-1], "s", color=line.get_color())
     ax.set_aspect("equal", adjustable="datalim")
@@ -221,16 +257,21 @@ def _plot_tracks(tracks: dict[str, list[tuple[float, float]]], path: Path) -> Pa
     return path
 
 
-_STATUS_COLOURS = {"RUNNING": "tab:blue", "SUCCESS": "tab:green", "FAILURE": "tab:red",
-                   "INVALID": "tab:gray"}
+_STATUS_COLOURS = {
+    "RUNNING": "tab:blue",
+    "SUCCESS": "tab:green",
+    "FAILURE": "tab:red",
+    "INVALID": "tab:gray",
+}
 
 
 def _plot_status(status: dict[str, list[tuple[float, dict[str, Any]]]], path: Path) -> Path:
     """One panel per excavator: which leaf was running (the tip) over time, coloured by the
     root's status."""
     plt = _pyplot()
-    fig, axes = plt.subplots(len(status), 1, figsize=(11, 1.2 + 2.2 * len(status)), dpi=100,
-                             squeeze=False, sharex=True)
+    fig, axes = plt.subplots(
+        len(status), 1, figsize=(11, 1.2 + 2.2 * len(status)), dpi=100, squeeze=False, sharex=True
+    )
     for ax, (machine, rows) in zip(axes[:, 0], sorted(status.items()), strict=True):
         tips = [str(body.get("tip")) for _, body in rows]
         names = list(dict.fromkeys(tips))

@@ -53,8 +53,8 @@ class PausableLoader:
         self.inner = inner
         self.paused_at_s: float | None = None
         self.stopped = False
-        self._delay_s = 0.0      # held time to add to the pending pass
-        self._since_s = 0.0      # when the pending pass was scheduled
+        self._delay_s = 0.0  # held time to add to the pending pass
+        self._since_s = 0.0  # when the pending pass was scheduled
 
     @property
     def excavator_id(self) -> str:
@@ -140,16 +140,24 @@ class FleetRun:
             hook(excavator_id, bed)
 
 
-def simulate_observed(site: Any, observers: Sequence[FleetObserver], *, mode: str = "schedule",
-                      out_dir: str | Path | None = None, tick_s: float = 1.0,
-                      real_time_factor: float | None = None) -> Any:
+def simulate_observed(
+    site: Any,
+    observers: Sequence[FleetObserver],
+    *,
+    mode: str = "schedule",
+    out_dir: str | Path | None = None,
+    tick_s: float = 1.0,
+    real_time_factor: float | None = None,
+) -> Any:
     """``fleet.simulate.simulate`` with ``observers`` called every ``tick_s`` of the shift."""
     from fleet.coordinator import Coordinator
     from fleet.simulate import make_travel, schedule_loaders
 
     if mode != "schedule":
-        raise DigsiteError(f"--record and --mavlink work with --mode schedule (got --mode {mode}); "
-                           "the full fidelity is not wired into the fleet yet")
+        raise DigsiteError(
+            f"--record and --mavlink work with --mode schedule (got --mode {mode}); "
+            "the full fidelity is not wired into the fleet yet"
+        )
     out = Path(out_dir) if out_dir is not None else None
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="digsite-fleet-") as tmp:
@@ -157,16 +165,22 @@ def simulate_observed(site: Any, observers: Sequence[FleetObserver], *, mode: st
         run_dir.mkdir(parents=True, exist_ok=True)
         loaders = {k: PausableLoader(v) for k, v in schedule_loaders(site).items()}
         travel = make_travel(site, run_dir)
-        coord = Coordinator(site, loaders=loaders, travel=travel, mode=mode,
-                            dispatch_cycle_s=getattr(travel, "step_length_s", 0.0))
+        coord = Coordinator(
+            site,
+            loaders=loaders,
+            travel=travel,
+            mode=mode,
+            dispatch_cycle_s=getattr(travel, "step_length_s", 0.0),
+        )
         run = FleetRun(site, coord, loaders)
         coord.on_spotted = run.on_spotted
         try:
             coord.start(0.0)
             for obs in observers:
                 obs.on_start(run)
-            coord.run(site.shift_s, tick_s=tick_s,
-                      on_tick=_ticker(run, observers, real_time_factor))
+            coord.run(
+                site.shift_s, tick_s=tick_s, on_tick=_ticker(run, observers, real_time_factor)
+            )
         except BaseException:
             from executive.observers.options import close_all
 
@@ -181,8 +195,9 @@ def simulate_observed(site: Any, observers: Sequence[FleetObserver], *, mode: st
     return result
 
 
-def _ticker(run: FleetRun, observers: Sequence[FleetObserver],
-            real_time_factor: float | None) -> Callable[[float], None]:
+def _ticker(
+    run: FleetRun, observers: Sequence[FleetObserver], real_time_factor: float | None
+) -> Callable[[float], None]:
     wall0 = time.monotonic()
 
     def tick(t_s: float) -> None:
@@ -192,11 +207,13 @@ def _ticker(run: FleetRun, observers: Sequence[FleetObserver],
             delay = wall0 + t_s / real_time_factor - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
+
     return tick
 
 
-def fleet_result(site: Any, schedule: Any, wall_s: float, out: Path | None,
-                 operator_log: list[dict[str, Any]]) -> Any:
+def fleet_result(
+    site: Any, schedule: Any, wall_s: float, out: Path | None, operator_log: list[dict[str, Any]]
+) -> Any:
     """Invariants, KPIs and the report, as ``fleet.simulate.simulate`` makes them, with the
     ground station's accepted commands (``operator_commands``) when there were any."""
     from fleet.invariants import check_schedule
@@ -234,11 +251,18 @@ class FleetRecording:
 
         self.rec = Recorder(self.path)
         site = run.site
-        self.rec.metadata("digsite", {
-            "command": "fleet simulate", "site": site.source_file, "site_name": site.name,
-            "seed": site.seed, "policy": run.coordinator.policy_name,
-            "excavators": ",".join(e.id for e in site.excavators),
-            "trucks": ",".join(t.id for t in site.trucks)})
+        self.rec.metadata(
+            "digsite",
+            {
+                "command": "fleet simulate",
+                "site": site.source_file,
+                "site_name": site.name,
+                "seed": site.seed,
+                "policy": run.coordinator.policy_name,
+                "excavators": ",".join(e.id for e in site.excavators),
+                "trucks": ",".join(t.id for t in site.trucks),
+            },
+        )
         for e in site.excavators:
             self._excavator_pose(run.now_s, e)
         run.spotted_hooks.append(self._bed(run))
@@ -258,6 +282,7 @@ class FleetRecording:
                 self.rec.truck_bed(t, excavator_id, bed)
             elif excavator_id in self._last_bed:
                 self.rec.truck_bed_gone(t, excavator_id, self._last_bed.pop(excavator_id))
+
         return record
 
     def on_tick(self, run: FleetRun, t_s: float) -> None:
@@ -271,8 +296,14 @@ class FleetRecording:
         from executive.ros.conversions import json_msg
 
         for ev in result.schedule.events:
-            self.rec.write("/site/events", "std_msgs/msg/String", ev.t_s, json_msg(
-                {"t": ev.t_s, "kind": ev.kind, "subject": ev.subject, "detail": ev.detail}))
+            self.rec.write(
+                "/site/events",
+                "std_msgs/msg/String",
+                ev.t_s,
+                json_msg(
+                    {"t": ev.t_s, "kind": ev.kind, "subject": ev.subject, "detail": ev.detail}
+                ),
+            )
         self.rec.kpis(float(result.schedule.shift_s), result.kpis)
         self.close()
 
@@ -299,9 +330,14 @@ class FleetTelemetry:
         self._run = run
         names = [e.id for e in run.site.excavators] + [t.id for t in run.site.trucks]
         o = self.options
-        self.bridge = MavlinkBridge(o.url, vehicles=vehicle_ids(names), site_origin=o.origin,
-                                    gcs_system_id=o.gcs_system_id, signing_key=o.signing_key,
-                                    on_command=self._command)
+        self.bridge = MavlinkBridge(
+            o.url,
+            vehicles=vehicle_ids(names),
+            site_origin=o.origin,
+            gcs_system_id=o.gcs_system_id,
+            signing_key=o.signing_key,
+            on_command=self._command,
+        )
         self.on_tick(run, run.now_s)
 
     def on_tick(self, run: FleetRun, t_s: float) -> None:
@@ -320,17 +356,22 @@ class FleetTelemetry:
         assert self._run is not None
         loader = self._run.loaders.get(vehicle_id)
         if loader is None:
-            log.warning("%s: %s refused: %s", vehicle_id, command.value,
-                        "trucks follow the coordinator in the schedule fidelity"
-                        if vehicle_id not in {e.id for e in self._run.site.excavators}
-                        else "this excavator loads no trucks")
+            log.warning(
+                "%s: %s refused: %s",
+                vehicle_id,
+                command.value,
+                "trucks follow the coordinator in the schedule fidelity"
+                if vehicle_id not in {e.id for e in self._run.site.excavators}
+                else "this excavator loads no trucks",
+            )
             return False
         if loader.stopped:
             log.warning("%s: %s refused: emergency-stopped", vehicle_id, command.value)
             return False
         getattr(loader, command.value)(self._run.now_s)
-        self._run.operator_log.append({"t_s": self._run.now_s, "vehicle": vehicle_id,
-                                       "command": command.value})
+        self._run.operator_log.append(
+            {"t_s": self._run.now_s, "vehicle": vehicle_id, "command": command.value}
+        )
         return True
 
     def _states(self, run: FleetRun, t_s: float) -> dict[str, Any]:
@@ -342,20 +383,29 @@ class FleetTelemetry:
         for e in run.site.excavators:
             loader = run.loaders.get(e.id)
             lr = coord.loaders.get(e.id)
-            mode = (VehicleMode.ESTOPPED if loader is not None and loader.stopped else
-                    VehicleMode.PAUSED if loader is not None and loader.paused else
-                    VehicleMode.WORKING if lr is not None and lr.available and not lr.finished
-                    else VehicleMode.IDLE)
-            states[e.id] = VehicleTelemetry(e.pose.x, e.pose.y, 0.0, e.pose.heading_rad,
-                                            mode=mode)
+            mode = (
+                VehicleMode.ESTOPPED
+                if loader is not None and loader.stopped
+                else VehicleMode.PAUSED
+                if loader is not None and loader.paused
+                else VehicleMode.WORKING
+                if lr is not None and lr.available and not lr.finished
+                else VehicleMode.IDLE
+            )
+            states[e.id] = VehicleTelemetry(e.pose.x, e.pose.y, 0.0, e.pose.heading_rad, mode=mode)
         idle = (TruckPhase.PARKED, TruckPhase.WAITING)
         for truck_id, (pose, phase) in coord.truck_poses(t_s).items():
             vx, vy = self._speed(truck_id, t_s, pose.x, pose.y)
             states[truck_id] = VehicleTelemetry(
-                pose.x, pose.y, 0.0, pose.heading_rad, vx_m_s=vx, vy_m_s=vy,
-                mode=VehicleMode.IDLE if phase in idle else VehicleMode.WORKING)
+                pose.x,
+                pose.y,
+                0.0,
+                pose.heading_rad,
+                vx_m_s=vx,
+                vy_m_s=vy,
+                mode=VehicleMode.IDLE if phase in idle else VehicleMode.WORKING,
+            )
         return states
-
 
 
 def fleet_observers(args: Any, site: Any) -> list[FleetObserver]:

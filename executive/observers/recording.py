@@ -49,11 +49,18 @@ class RecordingObserver:
         self.rec = Recorder(self.path, cloud_period_s=self.rates.cloud_period_s)
         machine_id = session.context.id
         t = float(session.world.time_s)
-        self.rec.metadata("digsite", {"command": "run", "task": session.cfg.task_path,
-                                      "task_name": session.task.name,
-                                      "machine": session.model.name, "seed": session.cfg.seed,
-                                      "excavators": machine_id,
-                                      "trucks": ",".join(sorted(session.world.trucks))})
+        self.rec.metadata(
+            "digsite",
+            {
+                "command": "run",
+                "task": session.cfg.task_path,
+                "task_name": session.task.name,
+                "machine": session.model.name,
+                "seed": session.cfg.seed,
+                "excavators": machine_id,
+                "trucks": ",".join(sorted(session.world.trucks)),
+            },
+        )
         xml_path = session.out / "tree.xml"
         if xml_path.exists():
             self.rec.tree_xml(t, machine_id, xml_path.read_text(encoding="utf-8"))
@@ -92,12 +99,14 @@ class RecordingObserver:
     def _trajectory(self, machine_id: str) -> Any:
         def record(t_s: float, trajectory: JointTrajectory) -> None:
             self.rec.joint_trajectory(t_s, machine_id, trajectory)
+
         return record
 
     def _path(self, machine_id: str) -> Any:
         def record(t_s: float, path: BasePath, handle: Handle) -> None:
             self.rec.path(t_s, machine_id, path)
             self._paths.append((path, handle))
+
         return record
 
     def _path_ends(self, machine_id: str, t_s: float) -> None:

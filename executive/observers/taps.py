@@ -104,8 +104,10 @@ def tree_root(session: Any) -> py_trees.behaviour.Behaviour | None:
     for ref in gc.get_referrers(context):
         node = ref if isinstance(ref, py_trees.behaviour.Behaviour) else None
         if node is None and isinstance(ref, dict):
-            node = next((r for r in gc.get_referrers(ref)
-                         if isinstance(r, py_trees.behaviour.Behaviour)), None)
+            node = next(
+                (r for r in gc.get_referrers(ref) if isinstance(r, py_trees.behaviour.Behaviour)),
+                None,
+            )
         if node is not None and getattr(node, "ctx", None) is context:
             while node.parent is not None:
                 node = node.parent

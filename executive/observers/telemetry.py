@@ -49,9 +49,14 @@ class MavlinkObserver:
         self._session = session
         names = [session.context.id, *(POOL if session.shuttle is not None else ())]
         o = self.options
-        self.bridge = MavlinkBridge(o.url, vehicles=vehicle_ids(names), site_origin=o.origin,
-                                    gcs_system_id=o.gcs_system_id, signing_key=o.signing_key,
-                                    on_command=self._command)
+        self.bridge = MavlinkBridge(
+            o.url,
+            vehicles=vehicle_ids(names),
+            site_origin=o.origin,
+            gcs_system_id=o.gcs_system_id,
+            signing_key=o.signing_key,
+            on_command=self._command,
+        )
         self.on_tick(session, float(session.world.time_s))
 
     def on_tick(self, session: Any, t_s: float) -> None:
@@ -71,18 +76,28 @@ class MavlinkObserver:
     def _command(self, vehicle_id: str, command: Any) -> bool:
         session = self._session
         if vehicle_id != session.context.id:
-            log.warning("%s: %s refused: the shuttle's trucks follow the excavator; command "
-                        "%s instead", vehicle_id, command.value, session.context.id)
+            log.warning(
+                "%s: %s refused: the shuttle's trucks follow the excavator; command %s instead",
+                vehicle_id,
+                command.value,
+                session.context.id,
+            )
             return False
         control = session.control
         if control.estop and command.value != "estop":
-            log.warning("%s: %s refused: the mission was emergency-stopped", vehicle_id,
-                        command.value)
+            log.warning(
+                "%s: %s refused: the mission was emergency-stopped", vehicle_id, command.value
+            )
             return False
         source = f"mavlink:{self.options.gcs_system_id}"
         control.apply(command.value, source)
-        session.journal.event(float(session.world.time_s), "operator", name=command.value,
-                              status="accepted", reason=source)
+        session.journal.event(
+            float(session.world.time_s),
+            "operator",
+            name=command.value,
+            status="accepted",
+            reason=source,
+        )
         return True
 
     # --- telemetry -------------------------------------------------------------------------
@@ -91,14 +106,29 @@ class MavlinkObserver:
         from fleet.mavlink import VehicleMode, VehicleTelemetry
 
         control = session.control
-        mode = (VehicleMode.ESTOPPED if control.estop else
-                VehicleMode.PAUSED if control.paused else VehicleMode.WORKING)
+        mode = (
+            VehicleMode.ESTOPPED
+            if control.estop
+            else VehicleMode.PAUSED
+            if control.paused
+            else VehicleMode.WORKING
+        )
         obs = session.context.observe()
         b = obs.base
         vx, vy = self._speed(session.context.id, t_s, b.x, b.y)
-        states = {session.context.id: VehicleTelemetry(
-            b.x, b.y, b.z, b.yaw_rad, vx_m_s=vx, vy_m_s=vy, mode=mode,
-            localisation_ok=obs.localisation_ok, lidar_ok=obs.lidar_ok)}
+        states = {
+            session.context.id: VehicleTelemetry(
+                b.x,
+                b.y,
+                b.z,
+                b.yaw_rad,
+                vx_m_s=vx,
+                vy_m_s=vy,
+                mode=mode,
+                localisation_ok=obs.localisation_ok,
+                lidar_ok=obs.lidar_ok,
+            )
+        }
         if session.shuttle is not None:
             from executive.trucks import POOL
 
@@ -107,10 +137,15 @@ class MavlinkObserver:
                 p = truck.pose
                 tvx, tvy = self._speed(truck_id, t_s, p.x, p.y)
                 states[truck_id] = VehicleTelemetry(
-                    p.x, p.y, truck.ground_z_m, p.heading_rad, vx_m_s=tvx, vy_m_s=tvy,
-                    mode=VehicleMode.WORKING if truck.spotted else VehicleMode.IDLE)
+                    p.x,
+                    p.y,
+                    truck.ground_z_m,
+                    p.heading_rad,
+                    vx_m_s=tvx,
+                    vy_m_s=tvy,
+                    mode=VehicleMode.WORKING if truck.spotted else VehicleMode.IDLE,
+                )
         return states
-
 
 
 class VelocityEstimator:

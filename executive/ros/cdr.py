@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from executive.errors import LinkError
 
-ENCAPSULATION = b"\x00\x01\x00\x00"   # CDR, little endian
+ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian
 
 
 def _pad(offset: int, size: int) -> int:
@@ -46,9 +46,15 @@ class _Writer:
         self.raw(data, 1)
 
 
-def encode_trajectory(times_s: NDArray[np.float64], positions: NDArray[np.float64],
-                      velocities: NDArray[np.float64] | None, joint_names: Sequence[str], *,
-                      stamp_s: float = 0.0, frame_id: str = "") -> bytes:
+def encode_trajectory(
+    times_s: NDArray[np.float64],
+    positions: NDArray[np.float64],
+    velocities: NDArray[np.float64] | None,
+    joint_names: Sequence[str],
+    *,
+    stamp_s: float = 0.0,
+    frame_id: str = "",
+) -> bytes:
     """Serialised JointTrajectory: positions and velocities (T, J), no accelerations/efforts."""
     w = _Writer()
     ns = round(stamp_s * 1e9)
@@ -65,19 +71,19 @@ def encode_trajectory(times_s: NDArray[np.float64], positions: NDArray[np.float6
 def _point_layout(start: int, j: int, with_vel: bool) -> tuple[list[int], int]:
     """Offsets (relative to the payload) of one point's fields, and where it ends."""
     o = start + _pad(start, 4)
-    offs = [o]                              # positions length
+    offs = [o]  # positions length
     o += 4
     o += _pad(o, 8) if j else 0
-    offs.append(o)                          # positions data
+    offs.append(o)  # positions data
     o += 8 * j
     o += _pad(o, 4)
-    offs.append(o)                          # velocities length
+    offs.append(o)  # velocities length
     o += 4
     nv = j if with_vel else 0
     o += _pad(o, 8) if nv else 0
-    offs.append(o)                          # velocities data
+    offs.append(o)  # velocities data
     o += 8 * nv
-    offs += [o, o + 4, o + 8, o + 12]       # accelerations len, effort len, sec, nanosec
+    offs += [o, o + 4, o + 8, o + 12]  # accelerations len, effort len, sec, nanosec
     return offs, o + 16
 
 
@@ -99,8 +105,12 @@ def _layout(start: int, n: int, j: int, with_vel: bool) -> tuple[NDArray[np.int6
     return np.array(rows, dtype=np.int64).reshape(n, 8), o
 
 
-def _points(start: int, times_s: NDArray[np.float64], positions: NDArray[np.float64],
-            velocities: NDArray[np.float64] | None) -> bytes:
+def _points(
+    start: int,
+    times_s: NDArray[np.float64],
+    positions: NDArray[np.float64],
+    velocities: NDArray[np.float64] | None,
+) -> bytes:
     n, j = positions.shape if len(positions) else (0, 0)
     if n == 0:
         return b""
@@ -116,9 +126,9 @@ def _points(start: int, times_s: NDArray[np.float64], positions: NDArray[np.floa
     if with_vel:
         f64[(offs[:, 3] // 8)[:, None] + np.arange(j)] = velocities
     ns = np.round(np.asarray(times_s, dtype=float) * 1e9).astype(np.int64)
-    u32[offs[:, 6] // 4] = (ns // 1_000_000_000).astype(np.uint32)   # sec (>= 0 here)
+    u32[offs[:, 6] // 4] = (ns // 1_000_000_000).astype(np.uint32)  # sec (>= 0 here)
     u32[offs[:, 7] // 4] = (ns % 1_000_000_000).astype(np.uint32)
-    return buf[base: base + end - start].tobytes()
+    return buf[base : base + end - start].tobytes()
 
 
 class _Reader:
@@ -142,7 +152,7 @@ class _Reader:
 
     def string(self) -> str:
         n = self.u32()
-        text = bytes(self.data[self.offset: self.offset + n - 1]).decode()
+        text = bytes(self.data[self.offset : self.offset + n - 1]).decode()
         self.offset += n
         return text
 
@@ -156,8 +166,9 @@ class _Reader:
         return at, n
 
 
-def decode_trajectory(data: bytes) -> tuple[float, list[str], NDArray[np.float64],
-                                             NDArray[np.float64], NDArray[np.float64] | None]:
+def decode_trajectory(
+    data: bytes,
+) -> tuple[float, list[str], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None]:
     """(stamp s, joint names, times (T,), positions (T, J), velocities (T, J) or None)."""
     try:
         return _decode(data)
@@ -165,8 +176,9 @@ def decode_trajectory(data: bytes) -> tuple[float, list[str], NDArray[np.float64
         raise LinkError(f"joint_trajectory: cannot decode the CDR message ({exc})") from exc
 
 
-def _decode(data: bytes) -> tuple[float, list[str], NDArray[np.float64], NDArray[np.float64],
-                                  NDArray[np.float64] | None]:
+def _decode(
+    data: bytes,
+) -> tuple[float, list[str], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None]:
     r = _Reader(data)
     sec, nsec = r.i32(), r.u32()
     r.string()
@@ -195,16 +207,22 @@ def _decode(data: bytes) -> tuple[float, list[str], NDArray[np.float64], NDArray
     idx = np.arange(8 * j)
     pos = raw[pos_at[:, None] + idx].copy().view("<f8").reshape(n, j)
     vel = raw[vel_at[:, None] + idx].copy().view("<f8").reshape(n, j) if with_vel and n else None
-    return sec + nsec * 1e-9, names, times, pos.astype(np.float64), \
-        None if vel is None else vel.astype(np.float64)
+    return (
+        sec + nsec * 1e-9,
+        names,
+        times,
+        pos.astype(np.float64),
+        None if vel is None else vel.astype(np.float64),
+    )
 
 
 def _gather(raw: NDArray[np.uint8], at: NDArray[np.int64], width: int, dtype: str) -> Any:
     return raw[at.reshape(-1, 1) + np.arange(width)].copy().view(dtype)
 
 
-def _decode_regular(raw: NDArray[np.uint8], start: int, n: int, j: int) -> tuple[
-        NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None] | None:
+def _decode_regular(
+    raw: NDArray[np.uint8], start: int, n: int, j: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None] | None:
     """Decode without a per-point loop when every point looks like the first (j positions, j or
     no velocities, nothing else), checked on all length fields; else None (the general path)."""
     if n == 0 or start + 8 > len(raw):
@@ -225,9 +243,15 @@ def _decode_regular(raw: NDArray[np.uint8], start: int, n: int, j: int) -> tuple
     if not (np.all(lengths == np.array([j, nvel, 0, 0], dtype=np.uint32))):
         return None
     pos = _gather(raw, (offs[:, 1:2] + 8 * np.arange(j)).reshape(-1), 8, "<f8").reshape(n, j)
-    vel = (_gather(raw, (offs[:, 3:4] + 8 * np.arange(j)).reshape(-1), 8, "<f8").reshape(n, j)
-           if nvel else None)
+    vel = (
+        _gather(raw, (offs[:, 3:4] + 8 * np.arange(j)).reshape(-1), 8, "<f8").reshape(n, j)
+        if nvel
+        else None
+    )
     sec = _gather(raw, offs[:, 6], 4, "<i4").reshape(n).astype(np.float64)
     nsec = _gather(raw, offs[:, 7], 4, "<u4").reshape(n).astype(np.float64)
-    return sec + nsec * 1e-9, pos.astype(np.float64), \
-        None if vel is None else vel.astype(np.float64)
+    return (
+        sec + nsec * 1e-9,
+        pos.astype(np.float64),
+        None if vel is None else vel.astype(np.float64),
+    )

@@ -331,8 +331,10 @@ def trajectory_meta(traj: JointTrajectory) -> Msg:
 
 def meta_matches(meta: Mapping[str, Any], n_points: int, duration_s: float) -> bool:
     """Whether a ``trajectory_meta`` body belongs to a trajectory of this size and duration."""
-    return n_points == meta.get("n_points") and \
-        abs(duration_s - float(meta.get("duration_s", -1.0))) < 1e-6
+    return (
+        n_points == meta.get("n_points")
+        and abs(duration_s - float(meta.get("duration_s", -1.0))) < 1e-6
+    )
 
 
 def trajectory_from_msg(msg: Any, meta: Mapping[str, Any] | None = None) -> JointTrajectory:
@@ -358,9 +360,13 @@ def trajectory_from_cdr(data: bytes, meta: Mapping[str, Any] | None = None) -> J
     return trajectory_from_arrays(names, times, pos, vel, meta)
 
 
-def trajectory_from_arrays(names: Sequence[str], times: NDArray[np.float64],
-                           positions: NDArray[np.float64], velocities: NDArray[np.float64] | None,
-                           meta: Mapping[str, Any] | None = None) -> JointTrajectory:
+def trajectory_from_arrays(
+    names: Sequence[str],
+    times: NDArray[np.float64],
+    positions: NDArray[np.float64],
+    velocities: NDArray[np.float64] | None,
+    meta: Mapping[str, Any] | None = None,
+) -> JointTrajectory:
     order = _joint_order(names, "joint_trajectory")
     n = len(times)
     pos = np.asarray(positions, dtype=float).reshape(n, -1)[:, order]
@@ -377,8 +383,14 @@ def trajectory_from_arrays(names: Sequence[str], times: NDArray[np.float64],
         for a, b in meta.get("may_cut", []):
             may_cut[int(a) : int(b) + 1] = True
     phases = tuple((str(name), int(a), int(b)) for name, a, b in meta.get("phases", []))
-    return JointTrajectory(np.asarray(times, dtype=float), pos, vel, phases=phases,
-                           may_cut=may_cut, label=str(meta.get("label", "")))
+    return JointTrajectory(
+        np.asarray(times, dtype=float),
+        pos,
+        vel,
+        phases=phases,
+        may_cut=may_cut,
+        label=str(meta.get("label", "")),
+    )
 
 
 def trajectory_cdr(traj: JointTrajectory, t_s: float = 0.0) -> bytes:
@@ -386,9 +398,13 @@ def trajectory_cdr(traj: JointTrajectory, t_s: float = 0.0) -> bytes:
     samples, where building and serialising rclpy objects takes about 30 ms."""
     from executive.ros.cdr import encode_trajectory
 
-    return encode_trajectory(np.asarray(traj.times_s, dtype=float),
-                             np.asarray(traj.positions_rad, dtype=float),
-                             np.asarray(traj.velocities_rad_s, dtype=float), JOINTS, stamp_s=t_s)
+    return encode_trajectory(
+        np.asarray(traj.times_s, dtype=float),
+        np.asarray(traj.positions_rad, dtype=float),
+        np.asarray(traj.velocities_rad_s, dtype=float),
+        JOINTS,
+        stamp_s=t_s,
+    )
 
 
 # --- base --------------------------------------------------------------------------------------
@@ -510,8 +526,9 @@ def truck_bed_msg(bed: TruckBed, t_s: float, frame_id: str = MAP_FRAME) -> Msg:
 
 def truck_bed_gone_msg(truck_id: str, t_s: float, frame_id: str = MAP_FRAME) -> Msg:
     """The DELETE ``Marker`` for a truck's bed: the truck left the excavator (no bed spotted)."""
-    msg = truck_bed_msg(TruckBed(truck_id, Pose2D(0.0, 0.0, 0.0), 1.0, 1.0, 0.0, 1.0), t_s,
-                        frame_id)
+    msg = truck_bed_msg(
+        TruckBed(truck_id, Pose2D(0.0, 0.0, 0.0), 1.0, 1.0, 0.0, 1.0), t_s, frame_id
+    )
     msg["action"] = MARKER_DELETE
     return msg
 

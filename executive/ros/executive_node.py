@@ -25,9 +25,12 @@ class ExecutivePublisher:
     def __init__(self, node: Any, machine_id: str) -> None:
         self.topics = ExcavatorTopics(machine_id)
         self._node = node
-        self._pubs = {rel: publisher(node, self.topics.name(rel), self.topics.type_of(rel),
-                                     self.topics.qos_of(rel))
-                      for rel in ("plan/markers", "tree/xml", "tree/status")}
+        self._pubs = {
+            rel: publisher(
+                node, self.topics.name(rel), self.topics.type_of(rel), self.topics.qos_of(rel)
+            )
+            for rel in ("plan/markers", "tree/xml", "tree/status")
+        }
 
     def _publish(self, rel: str, data: dict[str, Any]) -> None:
         self._pubs[rel].publish(cv.to_ros(self.topics.type_of(rel), data))
@@ -66,8 +69,9 @@ class ExecutiveLoop:
     the time frozen during each tick as in the simulator's runner (``tick_clock``, which the
     tree and its context must be set up with), publishing its status after every tick."""
 
-    def __init__(self, now: Callable[[], float], publisher: ExecutivePublisher,
-                 *, tick_s: float = 0.1) -> None:
+    def __init__(
+        self, now: Callable[[], float], publisher: ExecutivePublisher, *, tick_s: float = 0.1
+    ) -> None:
         from trees.clock import ManualClock
 
         self.now = now
@@ -76,8 +80,7 @@ class ExecutiveLoop:
         self.tick_clock = ManualClock(now())
         self.ticks = 0
 
-    def run(self, tree: Any, stop: threading.Event, *, max_s: float = math.inf
-            ) -> ExecutiveOutcome:
+    def run(self, tree: Any, stop: threading.Event, *, max_s: float = math.inf) -> ExecutiveOutcome:
         from py_trees.common import Status
 
         from trees.reasons import failure_reason
@@ -96,10 +99,12 @@ class ExecutiveLoop:
             self.ticks += 1
             self.publisher.tick(root, t)
             if root.status in (Status.SUCCESS, Status.FAILURE):
-                return ExecutiveOutcome(root.status.value, failure_reason(root), start, t,
-                                        self.ticks)
+                return ExecutiveOutcome(
+                    root.status.value, failure_reason(root), start, t, self.ticks
+                )
             if t - start >= max_s:
                 break
         tree.interrupt()  # cancels every running motion
-        return ExecutiveOutcome("STOPPED", "stopped before the tree finished", start,
-                                self.now(), self.ticks)
+        return ExecutiveOutcome(
+            "STOPPED", "stopped before the tree finished", start, self.now(), self.ticks
+        )

@@ -42,8 +42,9 @@ class RosLoader:
     """A ``fleet.loading.Loader`` fed by the spotted truck's scale over ROS 2 (thread-safe:
     readings arrive on the executor thread, the coordinator polls from the main one)."""
 
-    def __init__(self, excavator_id: str, bank_density_t_m3: float, *,
-                 settle_s: float = 1.0) -> None:
+    def __init__(
+        self, excavator_id: str, bank_density_t_m3: float, *, settle_s: float = 1.0
+    ) -> None:
         self._id = excavator_id
         self.density = bank_density_t_m3
         self.settle_s = settle_s
@@ -120,22 +121,34 @@ class FleetNode:
         self.node = ros.node
         self._clock = ros.now_s
         self.t0_s = 0.0  # the node's clock when the shift started: shift time = clock - t0
-        self.loaders = {e.id: RosLoader(e.id, site.soil.bank_density_t_m3)
-                        for e in site.loaders}
+        self.loaders = {e.id: RosLoader(e.id, site.soil.bank_density_t_m3) for e in site.loaders}
         travel = make_travel(site, run_dir)
         self.travel = travel
-        self.coordinator = Coordinator(site, loaders=self.loaders, travel=travel,
-                                       on_spotted=self._spotted, mode="ros",
-                                       dispatch_cycle_s=getattr(travel, "step_length_s", 0.0))
-        self._beds = {e.id: publisher(self.node, f"/{e.id}/truck/bed",
-                                      "visualization_msgs/msg/Marker", QosKind.LATCHED)
-                      for e in site.loaders}
+        self.coordinator = Coordinator(
+            site,
+            loaders=self.loaders,
+            travel=travel,
+            on_spotted=self._spotted,
+            mode="ros",
+            dispatch_cycle_s=getattr(travel, "step_length_s", 0.0),
+        )
+        self._beds = {
+            e.id: publisher(
+                self.node, f"/{e.id}/truck/bed", "visualization_msgs/msg/Marker", QosKind.LATCHED
+            )
+            for e in site.loaders
+        }
         self._last_bed: dict[str, str] = {}
-        self._poses = {t.id: publisher(self.node, truck_pose_topic(t.id), *TRUCK_POSE)
-                       for t in site.trucks}
+        self._poses = {
+            t.id: publisher(self.node, truck_pose_topic(t.id), *TRUCK_POSE) for t in site.trucks
+        }
         self._kpis = publisher(self.node, site_topic("kpis"), *SITE_TOPICS["kpis"])
-        self._subs = [subscription(self.node, truck_payload_topic(t.id), *TRUCK_PAYLOAD,
-                                   self._payload_callback(t.id)) for t in site.trucks]
+        self._subs = [
+            subscription(
+                self.node, truck_payload_topic(t.id), *TRUCK_PAYLOAD, self._payload_callback(t.id)
+            )
+            for t in site.trucks
+        ]
         self.pose_period_s = pose_period_s
         self._next_pose_s = -math.inf
 
@@ -148,6 +161,7 @@ class FleetNode:
             t = self.now()
             for loader in self.loaders.values():
                 loader.on_payload(truck_id, float(cv.field(msg, "data")), t)
+
         return callback
 
     def _spotted(self, excavator_id: str, bed: TruckBed | None) -> None:
@@ -156,8 +170,9 @@ class FleetNode:
         if bed is not None:
             self._last_bed[excavator_id] = bed.truck_id
             msg = cv.truck_bed_msg(bed, t)
-            log.info("%s: truck %s spotted, payload %.1f t", excavator_id, bed.truck_id,
-                     bed.payload_t)
+            log.info(
+                "%s: truck %s spotted, payload %.1f t", excavator_id, bed.truck_id, bed.payload_t
+            )
         elif excavator_id in self._last_bed:
             msg = cv.truck_bed_gone_msg(self._last_bed.pop(excavator_id), t)
         else:
@@ -177,8 +192,9 @@ class FleetNode:
         if t_s + 1e-9 >= self._next_pose_s:
             self._next_pose_s = t_s + self.pose_period_s
             for truck_id, (pose, _phase) in self.coordinator.truck_poses(t_s).items():
-                self._poses[truck_id].publish(cv.to_ros(TRUCK_POSE[0],
-                                                        cv.truck_pose_msg(truck_id, pose, t_s)))
+                self._poses[truck_id].publish(
+                    cv.to_ros(TRUCK_POSE[0], cv.truck_pose_msg(truck_id, pose, t_s))
+                )
         return t_s
 
     def finish(self, out_dir: Path | None = None, *, wall_s: float = 0.0) -> Any:
@@ -189,8 +205,9 @@ class FleetNode:
         t_s = min(self.coordinator.now_s, float(self.site.shift_s))
         self.travel.close()
         schedule = self.coordinator.finish(t_s)
-        site = self.site if t_s >= self.site.shift_s else self.site.with_changes(
-            shift_s=max(t_s, 1.0))
+        site = (
+            self.site if t_s >= self.site.shift_s else self.site.with_changes(shift_s=max(t_s, 1.0))
+        )
         result = fleet_result(site, schedule, wall_s, out_dir, [])
         self._kpis.publish(cv.to_ros(SITE_TOPICS["kpis"][0], cv.json_msg(result.kpis)))
         return result

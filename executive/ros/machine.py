@@ -106,20 +106,27 @@ class RosMachineConfig:
     """Tolerances and timeouts of the ROS link (times in seconds)."""
 
     joint_tolerance_rad: float = 0.03
-    settle_slack_s: float = 0.1        # a trajectory may end this much before its duration
-    timeout_factor: float = 1.5        # FAILED after duration * factor + margin (machine time)
+    settle_slack_s: float = 0.1  # a trajectory may end this much before its duration
+    timeout_factor: float = 1.5  # FAILED after duration * factor + margin (machine time)
     timeout_margin_s: float = 5.0
-    stale_after_s: float = 2.0         # wall time without joint states / pose -> link down
+    stale_after_s: float = 2.0  # wall time without joint states / pose -> link down
     lidar_stale_after_s: float = 3.0
-    tracker_period_s: float = 0.1      # 10 Hz
+    tracker_period_s: float = 0.1  # 10 Hz
 
 
 class RosMachine:
     """An excavator as skills see it, over ROS 2. Construct with a node from ``RosRuntime``."""
 
-    def __init__(self, node: Any, machine_id: str, model: MachineModel, *,
-                 tracker_factory: Callable[[], BaseTracker], truck_mode: bool = False,
-                 config: RosMachineConfig | None = None) -> None:
+    def __init__(
+        self,
+        node: Any,
+        machine_id: str,
+        model: MachineModel,
+        *,
+        tracker_factory: Callable[[], BaseTracker],
+        truck_mode: bool = False,
+        config: RosMachineConfig | None = None,
+    ) -> None:
         self._node = node
         self._id = machine_id
         self._model = model
@@ -133,8 +140,8 @@ class RosMachine:
         self._cloud: PointCloud | None = None
         self._bucket_m3 = 0.0
         self._bed: TruckBed | None = None
-        self._seen: dict[str, float] = {}          # topic -> wall time of the last message
-        self.rejected: dict[str, int] = {}         # topic -> messages that could not be used
+        self._seen: dict[str, float] = {}  # topic -> wall time of the last message
+        self.rejected: dict[str, int] = {}  # topic -> messages that could not be used
         self._traj: _TrajectoryRun | None = None
         self._run: _PathRun | None = None
         self._last_cmd = (0.0, 0.0)
@@ -145,19 +152,33 @@ class RosMachine:
 
     def _make_endpoints(self, truck_mode: bool) -> None:
         cb = self._node_callback_groups()
-        self._pubs = {rel: self._publisher(rel) for rel in
-                      ("joint_trajectory", "joint_trajectory/meta", "cmd_vel", "plan/path")}
+        self._pubs = {
+            rel: self._publisher(rel)
+            for rel in ("joint_trajectory", "joint_trajectory/meta", "cmd_vel", "plan/path")
+        }
         handlers: dict[str, Callable[[Any], None]] = {
-            "points": self._on_points, "joint_states": self._on_joints, "pose": self._on_pose,
-            "bucket_load": self._on_bucket}
+            "points": self._on_points,
+            "joint_states": self._on_joints,
+            "pose": self._on_pose,
+            "bucket_load": self._on_bucket,
+        }
         if truck_mode:
             handlers["truck/bed"] = self._on_bed
         handlers["joint_trajectory/status"] = self._on_trajectory_status
-        self._subs = [subscription(self._node, self.topics.name(rel), self.topics.type_of(rel),
-                                   self.topics.qos_of(rel), self._guarded(rel, fn), cb[0])
-                      for rel, fn in handlers.items()]
-        self._timer = self._node.create_timer(self.config.tracker_period_s, self._on_timer,
-                                              callback_group=cb[1])
+        self._subs = [
+            subscription(
+                self._node,
+                self.topics.name(rel),
+                self.topics.type_of(rel),
+                self.topics.qos_of(rel),
+                self._guarded(rel, fn),
+                cb[0],
+            )
+            for rel, fn in handlers.items()
+        ]
+        self._timer = self._node.create_timer(
+            self.config.tracker_period_s, self._on_timer, callback_group=cb[1]
+        )
 
     def _node_callback_groups(self) -> tuple[Any, Any]:
         from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
@@ -165,14 +186,16 @@ class RosMachine:
         return MutuallyExclusiveCallbackGroup(), MutuallyExclusiveCallbackGroup()
 
     def _publisher(self, rel: str) -> Any:
-        return publisher(self._node, self.topics.name(rel), self.topics.type_of(rel),
-                         self.topics.qos_of(rel))
+        return publisher(
+            self._node, self.topics.name(rel), self.topics.type_of(rel), self.topics.qos_of(rel)
+        )
 
     def _publish(self, rel: str, data: dict[str, Any]) -> None:
         self._pubs[rel].publish(cv.to_ros(self.topics.type_of(rel), data))
 
     def _guarded(self, rel: str, fn: Callable[[Any], None]) -> Callable[[Any], None]:
         """Wrap a callback: record arrival, and count and log messages it cannot use."""
+
         def callback(msg: Any) -> None:
             try:
                 fn(msg)
@@ -181,6 +204,7 @@ class RosMachine:
                 log.warning("%s: %s", self.topics.name(rel), exc)
                 return
             self._seen[rel] = time.monotonic()
+
         return callback
 
     def close(self) -> None:
@@ -214,15 +238,23 @@ class RosMachine:
         deadline = time.monotonic() + timeout_s
         while not self.ready or self._pubs["joint_trajectory"].get_subscription_count() == 0:
             if time.monotonic() > deadline:
-                missing = [self.topics.name(r) for r, v in
-                           (("pose", self._pose), ("joint_states", self._joints)) if v is None]
-                what = (f"nothing received on {', '.join(missing)}" if missing else
-                        f"no subscriber on {self.topics.name('joint_trajectory')}")
+                missing = [
+                    self.topics.name(r)
+                    for r, v in (("pose", self._pose), ("joint_states", self._joints))
+                    if v is None
+                ]
+                what = (
+                    f"nothing received on {', '.join(missing)}"
+                    if missing
+                    else f"no subscriber on {self.topics.name('joint_trajectory')}"
+                )
                 raise LinkError(f"machine {self._id}: {what} within {timeout_s:g} s")
             time.sleep(0.01)
         grace = time.monotonic() + meta_grace_s
-        while self._pubs["joint_trajectory/meta"].get_subscription_count() == 0 and \
-                time.monotonic() < grace:
+        while (
+            self._pubs["joint_trajectory/meta"].get_subscription_count() == 0
+            and time.monotonic() < grace
+        ):
             time.sleep(0.01)
 
     def observe(self) -> Observation:
@@ -231,10 +263,15 @@ class RosMachine:
         if joints is None or pose is None:
             raise LinkError(f"machine {self._id}: no pose / joint_states yet (call wait_ready)")
         now = time.monotonic()
-        return Observation(time_s=max(joints.stamp_s, pose.stamp_s), base=pose, joints=joints,
-                           cloud=cloud, bucket_load_m3=load,
-                           localisation_ok=self._fresh("pose", now, self.config.stale_after_s),
-                           lidar_ok=self._fresh("points", now, self.config.lidar_stale_after_s))
+        return Observation(
+            time_s=max(joints.stamp_s, pose.stamp_s),
+            base=pose,
+            joints=joints,
+            cloud=cloud,
+            bucket_load_m3=load,
+            localisation_ok=self._fresh("pose", now, self.config.stale_after_s),
+            lidar_ok=self._fresh("points", now, self.config.lidar_stale_after_s),
+        )
 
     def truck_bed(self) -> TruckBed | None:
         """The bed of the truck the fleet spotted for this excavator (truck mode), if any."""
@@ -245,9 +282,14 @@ class RosMachine:
             raise LinkError("refusing an empty joint trajectory (it would stop the arm)")
         start = self.observe().joints.stamp_s
         handle = LinkHandle(on_cancel=self._cancel_trajectory)
-        run = _TrajectoryRun(handle, np.asarray(trajectory.positions_rad[-1], dtype=float),
-                             trajectory.duration_s, start, trajectory.label,
-                             len(trajectory.times_s))
+        run = _TrajectoryRun(
+            handle,
+            np.asarray(trajectory.positions_rad[-1], dtype=float),
+            trajectory.duration_s,
+            start,
+            trajectory.label,
+            len(trajectory.times_s),
+        )
         with self._lock:
             old, self._traj = self._traj, run
         if old is not None:
@@ -306,8 +348,7 @@ class RosMachine:
         run = self._traj
         if run is None or run.handle.status.done or body.get("status") != "FAILED":
             return
-        if not cv.meta_matches(body, run.samples, run.duration_s) or \
-                body.get("label") != run.label:
+        if not cv.meta_matches(body, run.samples, run.duration_s) or body.get("label") != run.label:
             return  # about an earlier trajectory
         run.handle.fail(f"{self._id}: {body.get('reason') or 'the machine failed the trajectory'}")
 
@@ -317,33 +358,41 @@ class RosMachine:
         err = np.abs(js.as_array() - run.final_rad)
         elapsed = js.stamp_s - run.start_stamp_s
         c = self.config
-        if elapsed >= run.duration_s - c.settle_slack_s and float(err.max()) <= \
-                c.joint_tolerance_rad:
+        if (
+            elapsed >= run.duration_s - c.settle_slack_s
+            and float(err.max()) <= c.joint_tolerance_rad
+        ):
             run.handle.finish()
         elif elapsed > run.duration_s * c.timeout_factor + c.timeout_margin_s:
             worst = int(err.argmax())
-            run.handle.fail(f"trajectory {run.label or '(unnamed)'} did not reach its end within "
-                            f"{c.joint_tolerance_rad:g} rad after {elapsed:.1f} s (duration "
-                            f"{run.duration_s:.1f} s): {JOINTS[worst]} is {err[worst]:.3f} rad off")
+            run.handle.fail(
+                f"trajectory {run.label or '(unnamed)'} did not reach its end within "
+                f"{c.joint_tolerance_rad:g} rad after {elapsed:.1f} s (duration "
+                f"{run.duration_s:.1f} s): {JOINTS[worst]} is {err[worst]:.3f} rad off"
+            )
 
     def _cancel_trajectory(self) -> None:
         # an empty trajectory stops the arm (ros2_control joint_trajectory_controller convention)
-        self._publish("joint_trajectory", {"header": cv.header(0.0, ""),
-                                           "joint_names": list(JOINTS), "points": []})
+        self._publish(
+            "joint_trajectory",
+            {"header": cv.header(0.0, ""), "joint_names": list(JOINTS), "points": []},
+        )
 
     def _on_timer(self) -> None:
         now = time.monotonic()
         # a timer call this late means this process did not run (an import, a first solver
         # compilation holding the GIL): the messages that came meanwhile are still queued, so
         # silence is not judged on this call
-        awake = self._last_timer is None or \
-            now - self._last_timer < 0.5 * self.config.stale_after_s
+        awake = self._last_timer is None or now - self._last_timer < 0.5 * self.config.stale_after_s
         self._last_timer = now
         traj = self._traj
-        if awake and traj is not None and not traj.handle.status.done and \
-                not self._fresh("joint_states", now, self.config.stale_after_s):
-            traj.handle.fail(f"no joint_states from {self._id} for "
-                             f"{self.config.stale_after_s:g} s")
+        if (
+            awake
+            and traj is not None
+            and not traj.handle.status.done
+            and not self._fresh("joint_states", now, self.config.stale_after_s)
+        ):
+            traj.handle.fail(f"no joint_states from {self._id} for {self.config.stale_after_s:g} s")
         run = self._run
         if run is not None and not run.handle.status.done:
             self._track(run, now, awake)

@@ -108,8 +108,10 @@ class RosRuntime:
         deadline = time.monotonic() + timeout_s
         while (t := self.now_s()) <= 0.0:
             if time.monotonic() > deadline:
-                raise LinkError(f"{self.node_name}: no /clock within {timeout_s:g} s "
-                                "(is the simulator running in this ROS domain?)")
+                raise LinkError(
+                    f"{self.node_name}: no /clock within {timeout_s:g} s "
+                    "(is the simulator running in this ROS domain?)"
+                )
             time.sleep(0.01)
         return t
 
@@ -139,8 +141,17 @@ def publisher(node: Any, topic: str, type_name: str, qos: QosKind) -> Any:
     return node.create_publisher(ros_class(type_name), topic, profile(qos))
 
 
-def subscription(node: Any, topic: str, type_name: str, qos: QosKind,
-                 callback: Callable[[Any], None], group: Any = None, *, raw: bool = False) -> Any:
+def subscription(
+    node: Any,
+    topic: str,
+    type_name: str,
+    qos: QosKind,
+    callback: Callable[[Any], None],
+    group: Any = None,
+    *,
+    raw: bool = False,
+) -> Any:
     """A subscription with digsite's QoS; ``raw`` hands the callback the serialised bytes."""
-    return node.create_subscription(ros_class(type_name), topic, callback, profile(qos),
-                                    callback_group=group, raw=raw)
+    return node.create_subscription(
+        ros_class(type_name), topic, callback, profile(qos), callback_group=group, raw=raw
+    )

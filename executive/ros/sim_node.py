@@ -60,8 +60,9 @@ class CmdVelTracker:
     """A ``BaseTracker`` that replays the latest ``cmd_vel`` (zero once it is ``stale_after_s``
     old in wall time, so a dead executive stops the base). It never finishes a path itself."""
 
-    def __init__(self, stale_after_s: float = 0.5,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self, stale_after_s: float = 0.5, clock: Callable[[], float] = time.monotonic
+    ) -> None:
         self.stale_after_s = stale_after_s
         self._clock = clock
         self._cmd = (0.0, 0.0)
@@ -79,8 +80,14 @@ class CmdVelTracker:
         return TrackCommand(*self._cmd)
 
 
-def blend_from(traj: JointTrajectory, q_now: np.ndarray, machine: Any, *,
-               above_rad: float = 0.005, min_s: float = 0.2) -> JointTrajectory:
+def blend_from(
+    traj: JointTrajectory,
+    q_now: np.ndarray,
+    machine: Any,
+    *,
+    above_rad: float = 0.005,
+    min_s: float = 0.2,
+) -> JointTrajectory:
     """``traj`` led in from ``q_now`` when it starts elsewhere, as ros2_control's
     joint_trajectory_controller does: over DDS the arm has moved on between the executive's
     observation and the trajectory's arrival. The lead-in is a smooth (cosine) move at half
@@ -90,30 +97,50 @@ def blend_from(traj: JointTrajectory, q_now: np.ndarray, machine: Any, *,
     if len(traj.times_s) < 2 or float(np.max(np.abs(gap))) <= above_rad:
         return traj
     model = getattr(machine, "model", None)
-    rates = np.array([model.joint(j).rate_rad_s for j in JOINTS]) if model is not None \
+    rates = (
+        np.array([model.joint(j).rate_rad_s for j in JOINTS])
+        if model is not None
         else np.full(4, 0.5)
+    )
     dt = float(traj.times_s[1] - traj.times_s[0])
     duration = max(min_s, float(np.max(np.abs(gap) / (0.5 * rates))))
     n = max(2, int(np.ceil(duration / dt)))
     s = 0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, n, endpoint=False))
     lead = q_now + s[:, None] * gap
-    lead_v = (0.5 * np.pi / (n * dt)) * np.sin(np.linspace(0.0, np.pi, n, endpoint=False)
-                                                )[:, None] * gap
+    lead_v = (
+        (0.5 * np.pi / (n * dt)) * np.sin(np.linspace(0.0, np.pi, n, endpoint=False))[:, None] * gap
+    )
     times = np.concatenate([np.arange(n) * dt, traj.times_s + n * dt])
     cut = None if traj.may_cut is None else np.concatenate([np.zeros(n, bool), traj.may_cut])
     phases = (("lead-in", 0, n - 1), *((p, a + n, b + n) for p, a, b in traj.phases))
-    return JointTrajectory(times, np.vstack([lead, traj.positions_rad]),
-                           np.vstack([lead_v, traj.velocities_rad_s]), phases, cut, traj.label)
+    return JointTrajectory(
+        times,
+        np.vstack([lead, traj.positions_rad]),
+        np.vstack([lead_v, traj.velocities_rad_s]),
+        phases,
+        cut,
+        traj.label,
+    )
 
 
 class SimNode:
     """Serve ``machine`` on ``/<machine_id>/...`` from ``node`` (see the module docstring)."""
 
-    def __init__(self, node: Any, machine_id: str, machine: Simulated,
-                 advance: Callable[[float], None], *, tracker: CmdVelTracker | None = None,
-                 step_s: float = 0.01, real_time_factor: float = 1.0,
-                 joint_rate_hz: float = 50.0, pose_rate_hz: float = 20.0,
-                 speed_limit_m_s: float = 1.0, publish_clock: bool = True) -> None:
+    def __init__(
+        self,
+        node: Any,
+        machine_id: str,
+        machine: Simulated,
+        advance: Callable[[float], None],
+        *,
+        tracker: CmdVelTracker | None = None,
+        step_s: float = 0.01,
+        real_time_factor: float = 1.0,
+        joint_rate_hz: float = 50.0,
+        pose_rate_hz: float = 20.0,
+        speed_limit_m_s: float = 1.0,
+        publish_clock: bool = True,
+    ) -> None:
         from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 
         self._node, self._machine, self._advance = node, machine, advance
@@ -128,16 +155,23 @@ class SimNode:
         self._speed_limit = speed_limit_m_s
         self._group = MutuallyExclusiveCallbackGroup()  # the timer: the only one touching it
         self._inbox = MutuallyExclusiveCallbackGroup()  # commands in, left for the timer
-        self._pubs = {rel: publisher(node, self.topics.name(rel), self.topics.type_of(rel),
-                                     self.topics.qos_of(rel))
-                      for rel in ("points", "joint_states", "pose", "bucket_load",
-                                  "joint_trajectory/status")}
-        self._clock_pub = (publisher(node, "/clock", "rosgraph_msgs/msg/Clock", QosKind.SENSOR)
-                           if publish_clock else None)
-        self._subs = [self._subscribe("joint_trajectory", self._on_trajectory),
-                      self._subscribe("joint_trajectory/meta", self._on_meta),
-                      self._subscribe("cmd_vel", self._on_cmd_vel),
-                      self._subscribe("plan/path", self._on_path)]
+        self._pubs = {
+            rel: publisher(
+                node, self.topics.name(rel), self.topics.type_of(rel), self.topics.qos_of(rel)
+            )
+            for rel in ("points", "joint_states", "pose", "bucket_load", "joint_trajectory/status")
+        }
+        self._clock_pub = (
+            publisher(node, "/clock", "rosgraph_msgs/msg/Clock", QosKind.SENSOR)
+            if publish_clock
+            else None
+        )
+        self._subs = [
+            self._subscribe("joint_trajectory", self._on_trajectory),
+            self._subscribe("joint_trajectory/meta", self._on_meta),
+            self._subscribe("cmd_vel", self._on_cmd_vel),
+            self._subscribe("plan/path", self._on_path),
+        ]
         self._metas: deque[dict[str, Any]] = deque(maxlen=8)
         self._pending: tuple[Any, float] | None = None
         self._pending_polls = 0
@@ -152,8 +186,9 @@ class SimNode:
         self.after_step: list[Callable[[Observation], None]] = []
         self._period_s = step_s / real_time_factor  # wall seconds per step
         self._wall0: float | None = None
-        self._timer = node.create_timer(max(self._period_s, MIN_TIMER_S), self._on_timer,
-                                        callback_group=self._group)
+        self._timer = node.create_timer(
+            max(self._period_s, MIN_TIMER_S), self._on_timer, callback_group=self._group
+        )
 
     @property
     def inbox_group(self) -> Any:
@@ -162,9 +197,15 @@ class SimNode:
         return self._inbox
 
     def _subscribe(self, rel: str, fn: Callable[[Any], None]) -> Any:
-        return subscription(self._node, self.topics.name(rel), self.topics.type_of(rel),
-                            self.topics.qos_of(rel), fn, self._inbox,
-                            raw=rel == "joint_trajectory")
+        return subscription(
+            self._node,
+            self.topics.name(rel),
+            self.topics.type_of(rel),
+            self.topics.qos_of(rel),
+            fn,
+            self._inbox,
+            raw=rel == "joint_trajectory",
+        )
 
     def _publish(self, rel: str, data: dict[str, Any]) -> None:
         self._pubs[rel].publish(cv.to_ros(self.topics.type_of(rel), data))
@@ -207,14 +248,19 @@ class SimNode:
         if self._pending is None:
             return
         (names, times, pos, vel), at = self._pending
-        meta = next((m for m in reversed(self._metas)
-                     if cv.meta_matches(m, len(times), float(times[-1]))), None)
+        meta = next(
+            (m for m in reversed(self._metas) if cv.meta_matches(m, len(times), float(times[-1]))),
+            None,
+        )
         self._pending_polls += 1
         if meta is None and (time.monotonic() - at < 0.2 or self._pending_polls < 3):
             return
         self._pending = None
-        sent = {"label": str((meta or {}).get("label", "")), "n_points": len(times),
-                "duration_s": float(times[-1])}
+        sent = {
+            "label": str((meta or {}).get("label", "")),
+            "n_points": len(times),
+            "duration_s": float(times[-1]),
+        }
         try:
             traj = cv.trajectory_from_arrays(names, times, pos, vel, meta)
             if self._arm is not None:
@@ -226,8 +272,9 @@ class SimNode:
             self._arm_status(sent, "FAILED", f"refused: {exc}")
 
     def _arm_status(self, sent: dict[str, Any], status: str, reason: str | None) -> None:
-        self._publish("joint_trajectory/status",
-                      cv.json_msg({**sent, "status": status, "reason": reason}))
+        self._publish(
+            "joint_trajectory/status", cv.json_msg({**sent, "status": status, "reason": reason})
+        )
 
     def _watch_arm(self) -> None:
         """Tell the executive how the trajectory ended (its handle fails at once, with the
@@ -238,8 +285,12 @@ class SimNode:
         self._arm = None
         if arm.status.value in ("SUCCEEDED", "FAILED"):
             if arm.status.value == "FAILED":
-                log.info("%s: %s failed: %s", self.topics.machine_id,
-                         self._arm_sent.get("label"), arm.reason)
+                log.info(
+                    "%s: %s failed: %s",
+                    self.topics.machine_id,
+                    self._arm_sent.get("label"),
+                    arm.reason,
+                )
             self._arm_status(self._arm_sent, arm.status.value, arm.reason)
 
     def _joints_now(self) -> np.ndarray:
@@ -292,8 +343,9 @@ class SimNode:
         for fn in self.after_step:
             fn(obs)
         if self._clock_pub is not None:
-            self._clock_pub.publish(cv.to_ros("rosgraph_msgs/msg/Clock",
-                                              {"clock": cv.stamp(obs.time_s)}))
+            self._clock_pub.publish(
+                cv.to_ros("rosgraph_msgs/msg/Clock", {"clock": cv.stamp(obs.time_s)})
+            )
         if obs.time_s + 1e-9 >= self._next["joint_states"]:
             self._next["joint_states"] = obs.time_s + self._periods["joint_states"]
             self._publish("joint_states", cv.joint_state_msg(obs.joints))

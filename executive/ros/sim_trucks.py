@@ -23,8 +23,8 @@ from skills.machine import Observation, TruckBed
 
 log = logging.getLogger("digsite.ros.sim")
 
-CAB_LENGTH_M = 3.0      # a truck's length in front of its bed (the bed sits at the rear)
-BODY_MARGIN_M = 0.2     # body wider than the bed
+CAB_LENGTH_M = 3.0  # a truck's length in front of its bed (the bed sits at the rear)
+BODY_MARGIN_M = 0.2  # body wider than the bed
 REPUBLISH_S = 1.0
 
 
@@ -35,8 +35,14 @@ class SimTrucks:
         self._node, self._world = node, world
         self.topics = ExcavatorTopics(machine_id)
         rel = "truck/bed"
-        self._sub = subscription(node, self.topics.name(rel), self.topics.type_of(rel),
-                                 self.topics.qos_of(rel), self._on_bed, group)
+        self._sub = subscription(
+            node,
+            self.topics.name(rel),
+            self.topics.type_of(rel),
+            self.topics.qos_of(rel),
+            self._on_bed,
+            group,
+        )
         self._pubs: dict[str, Any] = {}
         self._versions: dict[str, int] = {}
         self.spotted: str | None = None
@@ -70,14 +76,17 @@ class SimTrucks:
         truck = self._world.trucks.get(bed.truck_id)
         ground = float(self._world.terrain.height_at_xy(bed.pose.x, bed.pose.y))
         if truck is None:
-            spec = TruckSpec(name=f"fleet-{bed.truck_id}",
-                             length_m=bed.length_m + CAB_LENGTH_M,
-                             width_m=bed.width_m + BODY_MARGIN_M,
-                             bed_length_m=bed.length_m, bed_width_m=bed.width_m,
-                             bed_depth_m=bed.rail_z_m - bed.floor_z_m,
-                             rail_height_m=bed.rail_z_m - ground,
-                             rated_payload_t=bed.rated_payload_t or 20.0,
-                             max_payload_t=bed.max_payload_t or bed.rated_payload_t or 24.0)
+            spec = TruckSpec(
+                name=f"fleet-{bed.truck_id}",
+                length_m=bed.length_m + CAB_LENGTH_M,
+                width_m=bed.width_m + BODY_MARGIN_M,
+                bed_length_m=bed.length_m,
+                bed_width_m=bed.width_m,
+                bed_depth_m=bed.rail_z_m - bed.floor_z_m,
+                rail_height_m=bed.rail_z_m - ground,
+                rated_payload_t=bed.rated_payload_t or 20.0,
+                max_payload_t=bed.max_payload_t or bed.rated_payload_t or 24.0,
+            )
             truck = self._world.add_truck(bed.truck_id, spec, self._centre(bed, spec))
         elif self.spotted != bed.truck_id:
             truck.set_pose(self._centre(bed, truck.spec))

@@ -28,16 +28,21 @@ from pymavlink import mavutil
 mavutil.set_dialect("common")
 m = mavutil.mavlink
 
-COMMANDS = {"pause": (m.MAV_CMD_DO_PAUSE_CONTINUE, 0.0, 0.0),
-            "resume": (m.MAV_CMD_DO_PAUSE_CONTINUE, 1.0, 0.0),
-            "estop": (m.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 21196.0)}
+COMMANDS = {
+    "pause": (m.MAV_CMD_DO_PAUSE_CONTINUE, 0.0, 0.0),
+    "resume": (m.MAV_CMD_DO_PAUSE_CONTINUE, 1.0, 0.0),
+    "estop": (m.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 21196.0),
+}
 TIMEOUT_S = 60.0
 
 
 class Station:
     def __init__(self, port: int, key: bytes | None) -> None:
-        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
-                                               source_component=m.MAV_COMP_ID_MISSIONPLANNER)
+        self.conn = mavutil.mavlink_connection(
+            f"udpin:127.0.0.1:{port}",
+            source_system=255,
+            source_component=m.MAV_COMP_ID_MISSIONPLANNER,
+        )
         if key is not None:
             self.conn.setup_signing(key, sign_outgoing=True)
         self.seen: dict[int, dict] = {}
@@ -50,8 +55,9 @@ class Station:
         if msg is None or msg.get_type() == "BAD_DATA":
             return None
         self.last_heard = time.monotonic()
-        entry = self.seen.setdefault(msg.get_srcSystem(),
-                                     {"heartbeats": 0, "modes": [], "positions": 0})
+        entry = self.seen.setdefault(
+            msg.get_srcSystem(), {"heartbeats": 0, "modes": [], "positions": 0}
+        )
         kind = msg.get_type()
         if kind == "HEARTBEAT":
             entry["heartbeats"] += 1
@@ -81,10 +87,21 @@ class Station:
         deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline:
             msg = self.read()
-            if msg is not None and msg.get_type() == "COMMAND_ACK" and \
-                    msg.get_srcSystem() == target and msg.command == command:
-                self.acks.append({"command": name, "target": target, "result": msg.result,
-                                  "unsigned": unsigned, "clock_s": self.clock_s})
+            if (
+                msg is not None
+                and msg.get_type() == "COMMAND_ACK"
+                and msg.get_srcSystem() == target
+                and msg.command == command
+            ):
+                self.acks.append(
+                    {
+                        "command": name,
+                        "target": target,
+                        "result": msg.result,
+                        "unsigned": unsigned,
+                        "clock_s": self.clock_s,
+                    }
+                )
                 return
         self.acks.append({"command": name, "target": target, "result": None})
 

@@ -38,9 +38,13 @@ from skills.machine import (
 )
 
 START_Q = (0.0, 0.2, -1.2, -1.0)
-CLOUD_LOCAL = np.array([[6.0 * math.cos(a), 6.0 * math.sin(a), 0.5]
-                        for a in np.linspace(0, 2 * math.pi, 64, endpoint=False)],
-                       dtype=np.float32)
+CLOUD_LOCAL = np.array(
+    [
+        [6.0 * math.cos(a), 6.0 * math.sin(a), 0.5]
+        for a in np.linspace(0, 2 * math.pi, 64, endpoint=False)
+    ],
+    dtype=np.float32,
+)
 
 
 class KinematicMachine:
@@ -91,8 +95,9 @@ class KinematicMachine:
                 self.next_track = self.t + 0.1
                 cmd = self.tracker.command(Pose2D(*self.base), self.v, self.w, self.t)
                 self.v, self.w = cmd.v_m_s, cmd.omega_rad_s
-            self.base += dt * np.array([self.v * math.cos(self.base[2]),
-                                        self.v * math.sin(self.base[2]), self.w])
+            self.base += dt * np.array(
+                [self.v * math.cos(self.base[2]), self.v * math.sin(self.base[2]), self.w]
+            )
 
     def _joints(self) -> None:
         if self.traj is None:
@@ -104,8 +109,11 @@ class KinematicMachine:
         s = self.t - t0
         q = np.array([np.interp(s, traj.times_s, traj.positions_rad[:, i]) for i in range(4)])
         self.q = np.clip(q, self.lo, self.hi)
-        self.qd = np.array([np.interp(s, traj.times_s, traj.velocities_rad_s[:, i])
-                            for i in range(4)]) if s < traj.duration_s else np.zeros(4)
+        self.qd = (
+            np.array([np.interp(s, traj.times_s, traj.velocities_rad_s[:, i]) for i in range(4)])
+            if s < traj.duration_s
+            else np.zeros(4)
+        )
         if s >= traj.duration_s:
             handle.finish()
             self.traj = None
@@ -116,8 +124,12 @@ def main() -> None:
     ap.add_argument("--id", default="exc1")
     ap.add_argument("--domain", type=int, required=True)
     ap.add_argument("--model", default="cat-320")
-    ap.add_argument("--world", choices=("kinematic", "demo"), default="kinematic",
-                    help="demo: the real simulator's sim.scripted.demo_world, machine 'ex1'")
+    ap.add_argument(
+        "--world",
+        choices=("kinematic", "demo"),
+        default="kinematic",
+        help="demo: the real simulator's sim.scripted.demo_world, machine 'ex1'",
+    )
     args = ap.parse_args()
     if args.world == "demo":
         serve_demo_world(args.domain)
@@ -128,18 +140,22 @@ def main() -> None:
     with RosRuntime(f"sim_{args.id}", domain_id=args.domain, localhost_only=True) as ros:
         SimNode(ros.node, args.id, machine, machine.advance, tracker=tracker)
         bed = TruckBed("t7", Pose2D(9.0, -3.0, 0.4), 6.0, 2.6, 1.1, 2.7, 4.0, 20.0, 24.0)
-        bed_pub = publisher(ros.node, f"/{args.id}/truck/bed", "visualization_msgs/msg/Marker",
-                            QosKind.LATCHED)
+        bed_pub = publisher(
+            ros.node, f"/{args.id}/truck/bed", "visualization_msgs/msg/Marker", QosKind.LATCHED
+        )
         bed_pub.publish(cv.to_ros("visualization_msgs/msg/Marker", cv.truck_bed_msg(bed, 0.0)))
-        echo = publisher(ros.node, f"/{args.id}/test/echo", "std_msgs/msg/String",
-                         QosKind.LATCHED)
+        echo = publisher(ros.node, f"/{args.id}/test/echo", "std_msgs/msg/String", QosKind.LATCHED)
 
         def report() -> None:
             if machine.started:
                 last = machine.started[-1]
                 cut = int(last.may_cut.sum()) if last.may_cut is not None else -1
-                body = {"label": last.label, "phases": last.phases, "may_cut": cut,
-                        "n": len(machine.started)}
+                body = {
+                    "label": last.label,
+                    "phases": last.phases,
+                    "may_cut": cut,
+                    "n": len(machine.started),
+                }
                 echo.publish(cv.to_ros("std_msgs/msg/String", cv.json_msg(body)))
 
         ros.node.create_timer(0.1, report)

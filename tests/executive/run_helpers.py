@@ -31,8 +31,9 @@ TRUCK_DUMP = "truck\n  truck_stand_base_m: [0.0, -6.0]\n  truck_heading_deg: 0.0
 AT_ROUTE_POINT = "start_pose: {xy_m: [-4.5, 0.0], heading_deg: 0.0}\n"  # no base move
 
 
-def tiny_pile(directory: Path, *, truck: bool = False, name: str = "tiny.yaml",
-              at_route_point: bool = False) -> Path:
+def tiny_pile(
+    directory: Path, *, truck: bool = False, name: str = "tiny.yaml", at_route_point: bool = False
+) -> Path:
     """A 2 x 2 x 0.3 m pile (1.2 m3) for the Cat 320: a few cycles, about 3 simulated minutes;
     the excavator starts 3 m before its route point, or on it (``at_route_point``)."""
     path = directory / name

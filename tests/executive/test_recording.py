@@ -39,8 +39,14 @@ def plan():
 def _trajectory() -> JointTrajectory:
     t = np.linspace(0, 3, 301)
     pos = np.stack([0.1 * t, -0.2 * t, 0.3 * np.sin(t), -1.0 - 0.1 * t], axis=1)
-    return JointTrajectory(t, pos, np.gradient(pos, t, axis=0), phases=(("drag", 0, 300),),
-                           may_cut=np.ones(301, bool), label="dig")
+    return JointTrajectory(
+        t,
+        pos,
+        np.gradient(pos, t, axis=0),
+        phases=(("drag", 0, 300),),
+        may_cut=np.ones(301, bool),
+        label="dig",
+    )
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +54,7 @@ def recording(tmp_path_factory, plan) -> Path:
     path = tmp_path_factory.mktemp("rec") / "run.mcap"
     with Recorder(path) as rec:
         rec.metadata("digsite", {"scenario": "test", "seed": 3})
-        rec.tree_xml(0.0, "exc1", "<root BTCPP_format=\"4\"/>")
+        rec.tree_xml(0.0, "exc1", '<root BTCPP_format="4"/>')
         rec.markers(0.0, "exc1", plan)
         rec.terrain_snapshot(0.0, HEIGHTS, (-5.0, 2.0), 0.25)
         rec.truck_bed(0.0, "exc1", TruckBed("t1", Pose2D(8, 1, 0.5), 6.0, 2.5, 1.0, 2.6, 3.0))
@@ -66,21 +72,44 @@ def recording(tmp_path_factory, plan) -> Path:
             rec.truck_pose(t, "t1", Pose2D(20 - k * 0.2, 5, math.pi))
         rec.path(5.0, "exc2", None)
         rec.terrain_snapshot(5.0, HEIGHTS - 0.5, (-5.0, 2.0), 0.25)
-        rec.kpis(5.0, {"loaded_t": 12.5, "trucks": 1, "name": "site", "match_factor": None,
-                       "excavator_utilisation": {"exc1": 0.75, "exc2": None}})
+        rec.kpis(
+            5.0,
+            {
+                "loaded_t": 12.5,
+                "trucks": 1,
+                "name": "site",
+                "match_factor": None,
+                "excavator_utilisation": {"exc1": 0.75, "exc2": None},
+            },
+        )
         counts = dict(rec.counts)
     assert counts["/exc1/joint_states"] == 50
     return path
 
 
 EXPECTED_COUNTS = {
-    "/exc1/joint_states": 50, "/exc2/joint_states": 50, "/exc1/pose": 50, "/exc2/pose": 50,
-    "/exc2/bucket_load": 50, "/exc1/points": 10,
-    "/exc2/points": 10, "/exc1/bucket_load": 50, "/exc1/joint_trajectory": 1,
-    "/exc1/joint_trajectory/meta": 1, "/exc2/cmd_vel": 50, "/exc2/plan/path": 2,
-    "/exc1/plan/markers": 1, "/exc1/tree/xml": 1, "/exc1/tree/status": 50, "/exc1/truck/bed": 1,
-    "/site/terrain": 2, "/site/trucks/t1/pose": 50, "/site/kpis": 1, "/site/kpi/loaded_t": 1,
-    "/site/kpi/trucks": 1, "/site/kpi/excavator_utilisation/exc1": 1,
+    "/exc1/joint_states": 50,
+    "/exc2/joint_states": 50,
+    "/exc1/pose": 50,
+    "/exc2/pose": 50,
+    "/exc2/bucket_load": 50,
+    "/exc1/points": 10,
+    "/exc2/points": 10,
+    "/exc1/bucket_load": 50,
+    "/exc1/joint_trajectory": 1,
+    "/exc1/joint_trajectory/meta": 1,
+    "/exc2/cmd_vel": 50,
+    "/exc2/plan/path": 2,
+    "/exc1/plan/markers": 1,
+    "/exc1/tree/xml": 1,
+    "/exc1/tree/status": 50,
+    "/exc1/truck/bed": 1,
+    "/site/terrain": 2,
+    "/site/trucks/t1/pose": 50,
+    "/site/kpis": 1,
+    "/site/kpi/loaded_t": 1,
+    "/site/kpi/trucks": 1,
+    "/site/kpi/excavator_utilisation/exc1": 1,
 }
 
 
@@ -146,14 +175,16 @@ def test_mcap_reader_sees_ros2_profile_and_schemas(recording):
         assert summary is not None
         assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
         assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
-        counts = {summary.channels[cid].topic: n
-                  for cid, n in summary.statistics.channel_message_counts.items()}
+        counts = {
+            summary.channels[cid].topic: n
+            for cid, n in summary.statistics.channel_message_counts.items()
+        }
         assert counts == EXPECTED_COUNTS
         assert summary.statistics.message_end_time == 5_000_000_000
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
         assert meta["digsite"] == {"scenario": "test", "seed": "3"}
         for _, channel, _, decoded in reader.iter_decoded_messages(topics=["/exc1/tree/xml"]):
-            assert decoded.data == "<root BTCPP_format=\"4\"/>" and channel.topic.endswith("xml")
+            assert decoded.data == '<root BTCPP_format="4"/>' and channel.topic.endswith("xml")
 
 
 def test_schema_text_matches_the_installed_jazzy_definitions():
@@ -182,8 +213,7 @@ def test_replay_prints_topics_and_redraws_the_report(recording, tmp_path, capsys
     body = json.loads(out[: out.index("\nwrote ")])
     assert body["profile"] == "ros2" and body["duration_s"] == pytest.approx(5.0)
     assert {t["topic"]: t["count"] for t in body["topics"]} == EXPECTED_COUNTS
-    for name in ("summary.json", "terrain.png", "trajectories.png", "tree_status.png",
-                 "kpis.json"):
+    for name in ("summary.json", "terrain.png", "trajectories.png", "tree_status.png", "kpis.json"):
         assert (tmp_path / "r" / name).stat().st_size > 0, name
     assert json.loads((tmp_path / "r" / "kpis.json").read_text())["loaded_t"] == 12.5
 
@@ -206,8 +236,13 @@ def test_cloud_period_thins_recorded_scans(tmp_path):
     with Recorder(path, cloud_period_s=1.0) as rec:
         for k in range(50):  # a scan every 0.1 s for 5 s
             t = 0.1 * k
-            obs = Observation(t, BasePose(0, 0, 0, 0, 0, 0, t),
-                              JointState((0.0,) * 4, (0.0,) * 4, t), PointCloud(CLOUD, t), 0.0)
+            obs = Observation(
+                t,
+                BasePose(0, 0, 0, 0, 0, 0, t),
+                JointState((0.0,) * 4, (0.0,) * 4, t),
+                PointCloud(CLOUD, t),
+                0.0,
+            )
             rec.observation("exc1", obs)
     with AnyReader([path]) as reader:
         stamps = [t for c, t, _ in reader.messages() if c.topic == "/exc1/points"]
@@ -227,7 +262,11 @@ def test_foxglove_layout_uses_the_recorded_topics():
             used.add(panel["topicPath"].split(".")[0])
         used.update(p["value"].split(".")[0] for p in panel.get("paths", []))
     patterns = [rf"/[a-z]\w*/{re.escape(rel)}" for rel in EXCAVATOR_TOPICS] + [
-        r"/site/terrain", r"/site/kpis", r"/site/kpi(/[a-z]\w*)+", r"/site/trucks/[a-z]\w*/pose"]
+        r"/site/terrain",
+        r"/site/kpis",
+        r"/site/kpi(/[a-z]\w*)+",
+        r"/site/trucks/[a-z]\w*/pose",
+    ]
     unknown = [t for t in used if not any(re.fullmatch(p, t) for p in patterns)]
     assert not unknown
     assert {"/site/terrain", "/exc1/plan/markers", "/exc1/points"} <= used

@@ -16,16 +16,27 @@ TYPE = "trajectory_msgs/msg/JointTrajectory"
 
 
 def _rclpy_message(times, pos, vel, names, stamp_s, frame):
-    points = [{"positions": pos[i].tolist(),
-               "velocities": [] if vel is None else vel[i].tolist(),
-               "time_from_start": cv.stamp(float(times[i]))} for i in range(len(times))]
-    return cv.to_ros(TYPE, {"header": cv.header(stamp_s, frame), "joint_names": names,
-                            "points": points})
+    points = [
+        {
+            "positions": pos[i].tolist(),
+            "velocities": [] if vel is None else vel[i].tolist(),
+            "time_from_start": cv.stamp(float(times[i])),
+        }
+        for i in range(len(times))
+    ]
+    return cv.to_ros(
+        TYPE, {"header": cv.header(stamp_s, frame), "joint_names": names, "points": points}
+    )
 
 
-@given(st.integers(0, 40), st.integers(1, 7), st.booleans(), st.text("abc_", max_size=9),
-       st.lists(st.text("xyz", min_size=1, max_size=6), min_size=7, max_size=7),
-       st.floats(0, 1e5))
+@given(
+    st.integers(0, 40),
+    st.integers(1, 7),
+    st.booleans(),
+    st.text("abc_", max_size=9),
+    st.lists(st.text("xyz", min_size=1, max_size=6), min_size=7, max_size=7),
+    st.floats(0, 1e5),
+)
 def test_rclpy_reads_what_numpy_writes_and_back(n, j, with_vel, frame, names, stamp_s):
     rng = np.random.default_rng(n * 10 + j)
     names = names[:j]
@@ -66,9 +77,15 @@ def test_irregular_messages_take_the_general_path():
     rng = np.random.default_rng(4)
     names = ["swing", "boom", "stick", "bucket"]
     pos, vel = rng.normal(size=(5, 4)), rng.normal(size=(5, 4))
-    points = [{"positions": pos[i].tolist(), "velocities": vel[i].tolist(),
-               "accelerations": [0.5] * 4 if i % 2 else [],
-               "time_from_start": cv.stamp(0.1 * (i + 1))} for i in range(5)]
+    points = [
+        {
+            "positions": pos[i].tolist(),
+            "velocities": vel[i].tolist(),
+            "accelerations": [0.5] * 4 if i % 2 else [],
+            "time_from_start": cv.stamp(0.1 * (i + 1)),
+        }
+        for i in range(5)
+    ]
     msg = cv.to_ros(TYPE, {"header": cv.header(0.0, ""), "joint_names": names, "points": points})
     _, _, times, got_pos, got_vel = decode_trajectory(serialize_message(msg))
     assert np.allclose(times, 0.1 * np.arange(1, 6)) and np.array_equal(got_pos, pos)

@@ -10,18 +10,31 @@ import pytest
 from executive.cli import main
 
 
-@pytest.mark.parametrize(("argv", "code", "text"), [
-    (["ros", "excavator", "--id", "exc1"], 2, "give the task file"),
-    (["ros", "excavator", "--id", "exc1", "examples/paper_trench.yaml", "--tree", "x.xml"], 2,
-     "x.xml"),
-    (["ros", "excavator", "--id", "1exc", "t.yaml"], 2, "not a valid ROS name"),
-    (["ros", "sim", "--id", "exc1", "t.yaml", "--real-time-factor", "0"], 2, "must be positive"),
-    (["ros", "sim", "--id", "exc1", "examples/paper_trench.yaml", "--resolution", "5"], 2,
-     "--resolution"),
-    (["ros", "sim", "--id", "exc1", "missing.yaml"], 2, "missing.yaml"),
-    (["ros", "fleet", "site.yaml"], 2, "site.yaml"),
-    (["ros", "fleet", "examples/site_default.yaml", "--hours", "0"], 2, "--hours"),
-])
+@pytest.mark.parametrize(
+    ("argv", "code", "text"),
+    [
+        (["ros", "excavator", "--id", "exc1"], 2, "give the task file"),
+        (
+            ["ros", "excavator", "--id", "exc1", "examples/paper_trench.yaml", "--tree", "x.xml"],
+            2,
+            "x.xml",
+        ),
+        (["ros", "excavator", "--id", "1exc", "t.yaml"], 2, "not a valid ROS name"),
+        (
+            ["ros", "sim", "--id", "exc1", "t.yaml", "--real-time-factor", "0"],
+            2,
+            "must be positive",
+        ),
+        (
+            ["ros", "sim", "--id", "exc1", "examples/paper_trench.yaml", "--resolution", "5"],
+            2,
+            "--resolution",
+        ),
+        (["ros", "sim", "--id", "exc1", "missing.yaml"], 2, "missing.yaml"),
+        (["ros", "fleet", "site.yaml"], 2, "site.yaml"),
+        (["ros", "fleet", "examples/site_default.yaml", "--hours", "0"], 2, "--hours"),
+    ],
+)
 def test_ros_commands_fail_clearly(argv, code, text, capsys):
     assert main(argv) == code
     err = capsys.readouterr().err
@@ -33,8 +46,18 @@ def test_an_executive_without_its_machine_says_which_topics_are_silent(capsys, m
 
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     domain = str(1 + secrets.randbelow(101))
-    argv = ["ros", "excavator", "--id", "nobody", "examples/paper_trench.yaml", "--domain-id",
-            domain, "--localhost-only", "--wait-s", "0.5"]
+    argv = [
+        "ros",
+        "excavator",
+        "--id",
+        "nobody",
+        "examples/paper_trench.yaml",
+        "--domain-id",
+        domain,
+        "--localhost-only",
+        "--wait-s",
+        "0.5",
+    ]
     assert main(argv) == 1
     err = capsys.readouterr().err
     assert "/nobody/pose" in err and "Traceback" not in err
@@ -65,8 +88,11 @@ def test_serve_sim_serves_a_world_until_stopped(monkeypatch):
     sim.tracker_factory = None  # serve_sim's SimNode rebinds it to its cmd_vel tracker
     world = SimpleNamespace(machines={"exc9": sim}, advance=sim.advance, physics_dt_s=0.01)
     stop = threading.Event()
-    server = threading.Thread(target=serve_sim, args=(world, "exc9"),
-                              kwargs={"domain_id": domain, "localhost_only": True, "stop": stop})
+    server = threading.Thread(
+        target=serve_sim,
+        args=(world, "exc9"),
+        kwargs={"domain_id": domain, "localhost_only": True, "stop": stop},
+    )
     server.start()
     try:
         with RosRuntime("probe", domain_id=domain, localhost_only=True) as ros:

@@ -35,8 +35,14 @@ def test_quaternion_round_trip(roll, pitch, yaw):
 
 
 def _matrix(r, p, y):
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), \
-        math.sin(y)
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(r),
+        math.sin(r),
+        math.cos(p),
+        math.sin(p),
+        math.cos(y),
+        math.sin(y),
+    )
     rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
     ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
     rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
@@ -86,19 +92,36 @@ def test_points_from_foreign_layout():
     rng = np.random.default_rng(5)
     rows, cols = 3, 7
     pts = rng.normal(size=(rows, cols, 3))
-    dtype = np.dtype({"names": ["intensity", "x", "y", "z"], "formats": ["<f4", "<f8", "<f8",
-                                                                          "<f8"],
-                      "offsets": [0, 8, 16, 24], "itemsize": 40})
+    dtype = np.dtype(
+        {
+            "names": ["intensity", "x", "y", "z"],
+            "formats": ["<f4", "<f8", "<f8", "<f8"],
+            "offsets": [0, 8, 16, 24],
+            "itemsize": 40,
+        }
+    )
     rec = np.zeros((rows, cols), dtype=dtype)
     rec["x"], rec["y"], rec["z"] = pts[..., 0], pts[..., 1], pts[..., 2]
     row_step = cols * 40 + 16
     buf = np.zeros((rows, row_step), dtype=np.uint8)
     buf[:, : cols * 40] = rec.view(np.uint8).reshape(rows, -1)
-    msg = {"header": cv.header(0.0), "height": rows, "width": cols, "is_bigendian": False,
-           "point_step": 40, "row_step": row_step, "data": buf.tobytes(), "is_dense": True,
-           "fields": [{"name": "intensity", "offset": 0, "datatype": 7, "count": 1},
-                      *({"name": n, "offset": 8 * (i + 1), "datatype": 8, "count": 1}
-                        for i, n in enumerate("xyz"))]}
+    msg = {
+        "header": cv.header(0.0),
+        "height": rows,
+        "width": cols,
+        "is_bigendian": False,
+        "point_step": 40,
+        "row_step": row_step,
+        "data": buf.tobytes(),
+        "is_dense": True,
+        "fields": [
+            {"name": "intensity", "offset": 0, "datatype": 7, "count": 1},
+            *(
+                {"name": n, "offset": 8 * (i + 1), "datatype": 8, "count": 1}
+                for i, n in enumerate("xyz")
+            ),
+        ],
+    }
     assert np.allclose(cv.points_from_cloud(msg), pts.reshape(-1, 3).astype(np.float32))
 
 
@@ -152,8 +175,14 @@ def _trajectory(n=50, cut=True):
     may_cut = np.zeros(n, dtype=bool)
     may_cut[10:20] = True
     may_cut[30:35] = True
-    return JointTrajectory(t, pos, vel, phases=(("penetrate", 0, 19), ("lift", 20, n - 1)),
-                           may_cut=may_cut if cut else None, label="dig-3")
+    return JointTrajectory(
+        t,
+        pos,
+        vel,
+        phases=(("penetrate", 0, 19), ("lift", 20, n - 1)),
+        may_cut=may_cut if cut else None,
+        label="dig-3",
+    )
 
 
 def test_trajectory_round_trip_with_meta():
@@ -167,8 +196,9 @@ def test_trajectory_round_trip_with_meta():
     assert np.array_equal(back.velocities_rad_s, traj.velocities_rad_s)
     assert np.array_equal(back.may_cut, traj.may_cut)
     assert back.phases == traj.phases and back.label == "dig-3"
-    no_cut = cv.trajectory_from_msg(msg, json.loads(
-        cv.trajectory_meta(_trajectory(cut=False))["data"]))
+    no_cut = cv.trajectory_from_msg(
+        msg, json.loads(cv.trajectory_meta(_trajectory(cut=False))["data"])
+    )
     assert no_cut.may_cut is None
 
 
@@ -193,8 +223,14 @@ def test_trajectory_with_time_going_back_is_refused():
         cv.trajectory_from_msg(msg)
 
 
-@given(st.floats(-100, 100), st.floats(-100, 100), st.floats(-5, 5), st.floats(-0.3, 0.3),
-       st.floats(-0.3, 0.3), angles)
+@given(
+    st.floats(-100, 100),
+    st.floats(-100, 100),
+    st.floats(-5, 5),
+    st.floats(-0.3, 0.3),
+    st.floats(-0.3, 0.3),
+    angles,
+)
 def test_pose_round_trip(x, y, z, roll, pitch, yaw):
     pose = BasePose(x, y, z, roll, pitch, yaw, 3.0)
     back = cv.base_pose_from_msg(cv.pose_msg(pose))
@@ -208,8 +244,9 @@ def test_twist_round_trip():
 
 
 def test_base_path_round_trip_infers_reverse():
-    poses = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [1.5, 0.0, 0.0], [1.0, 0.0, 0.0]],
-                     dtype=float)
+    poses = np.array(
+        [[0, 0, 0], [1, 0, 0], [2, 0, 0], [1.5, 0.0, 0.0], [1.0, 0.0, 0.0]], dtype=float
+    )
     reverse = np.array([False, False, True, True, True])
     path = BasePath(poses, reverse, 0.4)
     back = cv.base_path_from_msg(cv.path_msg(path, 2.0), speed_limit_m_s=0.4)
@@ -251,8 +288,11 @@ def test_plan_markers(plan):
 def test_tree_status_of_a_py_trees_tree():
     import py_trees
 
-    root = py_trees.composites.Sequence("root", memory=True, children=[
-        py_trees.behaviours.Success("a"), py_trees.behaviours.Running("b")])
+    root = py_trees.composites.Sequence(
+        "root",
+        memory=True,
+        children=[py_trees.behaviours.Success("a"), py_trees.behaviours.Running("b")],
+    )
     root.tick_once()
     body = cv.tree_status(root, 2.0)
     assert body["status"] == "RUNNING" and body["tip"] == "b"
@@ -262,6 +302,7 @@ def test_tree_status_of_a_py_trees_tree():
 
 # --- into real rclpy messages ------------------------------------------------------------------
 
+
 def test_to_ros_builds_real_messages(plan):
     from rclpy.serialization import deserialize_message, serialize_message
 
@@ -269,14 +310,16 @@ def test_to_ros_builds_real_messages(plan):
     cases = {
         "sensor_msgs/msg/PointCloud2": cv.point_cloud_msg(pts, 1.0),
         "sensor_msgs/msg/JointState": cv.joint_state_msg(
-            JointState((0.1, 0.2, 0.3, 0.4), (0.0,) * 4, 1.0)),
+            JointState((0.1, 0.2, 0.3, 0.4), (0.0,) * 4, 1.0)
+        ),
         "geometry_msgs/msg/PoseStamped": cv.pose_msg(BasePose(1, 2, 3, 0.1, 0.2, 0.3, 1.0)),
         "trajectory_msgs/msg/JointTrajectory": cv.trajectory_msg(_trajectory()),
         "geometry_msgs/msg/Twist": cv.twist_msg(0.5, 0.1),
         "nav_msgs/msg/Path": cv.path_msg(BasePath(np.zeros((3, 3)), np.zeros(3, bool), 0.5), 1.0),
         "visualization_msgs/msg/MarkerArray": cv.plan_markers_msg(plan, 1.0),
         "visualization_msgs/msg/Marker": cv.truck_bed_msg(
-            TruckBed("t1", Pose2D(0, 0, 0), 6, 3, 1, 2), 0.0),
+            TruckBed("t1", Pose2D(0, 0, 0), 6, 3, 1, 2), 0.0
+        ),
         "std_msgs/msg/String": cv.string_msg("<root/>"),
     }
     for type_name, data in cases.items():
@@ -285,8 +328,11 @@ def test_to_ros_builds_real_messages(plan):
         assert _close(_plain(again), _plain(msg)), type_name
     cloud = cv.to_ros("sensor_msgs/msg/PointCloud2", cases["sensor_msgs/msg/PointCloud2"])
     assert np.array_equal(cv.points_from_cloud(cloud), pts)
-    traj = cv.trajectory_from_msg(cv.to_ros("trajectory_msgs/msg/JointTrajectory",
-                                            cases["trajectory_msgs/msg/JointTrajectory"]))
+    traj = cv.trajectory_from_msg(
+        cv.to_ros(
+            "trajectory_msgs/msg/JointTrajectory", cases["trajectory_msgs/msg/JointTrajectory"]
+        )
+    )
     assert np.array_equal(traj.positions_rad, _trajectory().positions_rad)
 
 

@@ -50,11 +50,16 @@ class _Listener:
 
         self.got: dict[str, list] = {"xml": [], "markers": [], "status": [], "bed": []}
         for key, topic, kind, qos in (
-                ("xml", "/exc1/tree/xml", "std_msgs/msg/String", QosKind.LATCHED),
-                ("markers", "/exc1/plan/markers", "visualization_msgs/msg/MarkerArray",
-                 QosKind.LATCHED),
-                ("status", "/exc1/tree/status", "std_msgs/msg/String", QosKind.STATUS),
-                ("bed", "/exc1/truck/bed", "visualization_msgs/msg/Marker", QosKind.LATCHED)):
+            ("xml", "/exc1/tree/xml", "std_msgs/msg/String", QosKind.LATCHED),
+            (
+                "markers",
+                "/exc1/plan/markers",
+                "visualization_msgs/msg/MarkerArray",
+                QosKind.LATCHED,
+            ),
+            ("status", "/exc1/tree/status", "std_msgs/msg/String", QosKind.STATUS),
+            ("bed", "/exc1/truck/bed", "visualization_msgs/msg/Marker", QosKind.LATCHED),
+        ):
             subscription(ros.node, topic, kind, qos, self.got[key].append)
 
 
@@ -66,16 +71,29 @@ def test_sim_fleet_and_executive_nodes_finish_a_task_over_dds(tmp_path, monkeypa
     site = tiny_site(tmp_path, task)
     domain = str(1 + secrets.randbelow(101))  # not seeded: concurrent runs must not share it
     # every participant on LARGE_DATA (docs/ros.md): the default transports drop scans at 3x
-    transports = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-                  "FASTDDS_BUILTIN_TRANSPORTS": "LARGE_DATA"}
+    transports = {
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+        "FASTDDS_BUILTIN_TRANSPORTS": "LARGE_DATA",
+    }
     env = {**os.environ, **transports}
     ros = ["--domain-id", domain, "--localhost-only"]
     for key, value in transports.items():  # the listener in this process too
         monkeypatch.setenv(key, value)
-    sim = _node("sim", "--id", "exc1", str(task), "--real-time-factor", RTF, "--resolution",
-                "0.2", *ros, env=env)
-    fleet = _node("fleet", str(site), "--use-sim-time", "--out", str(tmp_path / "fleet"), *ros,
-                  env=env)
+    sim = _node(
+        "sim",
+        "--id",
+        "exc1",
+        str(task),
+        "--real-time-factor",
+        RTF,
+        "--resolution",
+        "0.2",
+        *ros,
+        env=env,
+    )
+    fleet = _node(
+        "fleet", str(site), "--use-sim-time", "--out", str(tmp_path / "fleet"), *ros, env=env
+    )
     procs = [sim, fleet]
     try:
         with RosRuntime("listener", domain_id=int(domain), localhost_only=True) as rt:

@@ -46,13 +46,17 @@ def link():
     domain = 1 + secrets.randbelow(101)
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        peer = subprocess.Popen([sys.executable, str(PEER), "--id", "exc1", "--domain",
-                                 str(domain)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                text=True)
+        peer = subprocess.Popen(
+            [sys.executable, str(PEER), "--id", "exc1", "--domain", str(domain)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
         try:
             assert peer.stdout is not None and peer.stdout.readline().strip() == "ready"
-            with RosRuntime("executive", namespace="/exc1", domain_id=domain,
-                            localhost_only=True) as ros:
+            with RosRuntime(
+                "executive", namespace="/exc1", domain_id=domain, localhost_only=True
+            ) as ros:
                 yield ros, peer
         finally:
             assert peer.stdin is not None
@@ -71,8 +75,14 @@ def machine(link):
     ros, _ = link
     model = get_machine("cat-320")
     config = RosMachineConfig(timeout_factor=1.0, timeout_margin_s=1.0)
-    m = RosMachine(ros.node, "exc1", model, tracker_factory=lambda: MPCTracker(model),
-                   truck_mode=True, config=config)
+    m = RosMachine(
+        ros.node,
+        "exc1",
+        model,
+        tracker_factory=lambda: MPCTracker(model),
+        truck_mode=True,
+        config=config,
+    )
     m.wait_ready(timeout_s=20.0)
     yield m
     m.close()
@@ -82,8 +92,13 @@ def machine(link):
 def echo(link):
     ros, _ = link
     box: dict[str, dict] = {}
-    sub = subscription(ros.node, "/exc1/test/echo", "std_msgs/msg/String", QosKind.LATCHED,
-                       lambda msg: box.__setitem__("last", json.loads(msg.data)))
+    sub = subscription(
+        ros.node,
+        "/exc1/test/echo",
+        "std_msgs/msg/String",
+        QosKind.LATCHED,
+        lambda msg: box.__setitem__("last", json.loads(msg.data)),
+    )
     yield box
     ros.node.destroy_subscription(sub)
 
@@ -95,8 +110,14 @@ def _ramp(start, goal, duration_s: float, label: str) -> JointTrajectory:
     vel = np.gradient(pos, t, axis=0)
     cut = np.zeros(len(t), dtype=bool)
     cut[20:60] = True
-    return JointTrajectory(t, pos, vel, phases=(("approach", 0, 19), ("drag", 20, len(t) - 1)),
-                           may_cut=cut, label=label)
+    return JointTrajectory(
+        t,
+        pos,
+        vel,
+        phases=(("approach", 0, 19), ("drag", 20, len(t) - 1)),
+        may_cut=cut,
+        label=label,
+    )
 
 
 def test_observation_arrives_from_the_other_process(machine):
@@ -112,8 +133,12 @@ def test_observation_arrives_from_the_other_process(machine):
 
 def test_truck_bed_is_latched_from_the_fleet(machine):
     bed = _wait(machine.truck_bed, 10, "the truck bed")
-    assert (bed.truck_id, bed.floor_z_m, bed.rail_z_m, bed.rated_payload_t) == \
-        ("t7", 1.1, 2.7, 20.0)
+    assert (bed.truck_id, bed.floor_z_m, bed.rail_z_m, bed.rated_payload_t) == (
+        "t7",
+        1.1,
+        2.7,
+        20.0,
+    )
 
 
 def test_joint_trajectory_succeeds_when_the_joints_reach_its_end(machine, echo):
@@ -124,8 +149,11 @@ def test_joint_trajectory_succeeds_when_the_joints_reach_its_end(machine, echo):
     assert handle.status is HandleStatus.SUCCEEDED, handle.reason
     assert np.allclose(machine.observe().joints.position_rad, goal, atol=0.03)
     # phases and may_cut crossed over joint_trajectory/meta
-    body = _wait(lambda: echo.get("last", {}).get("label") == "swing-test" and echo["last"], 5,
-                 "the peer's echo")
+    body = _wait(
+        lambda: echo.get("last", {}).get("label") == "swing-test" and echo["last"],
+        5,
+        "the peer's echo",
+    )
     assert body["phases"] == [["approach", 0, 19], ["drag", 20, 150]] and body["may_cut"] == 40
     # back to the start for the next tests
     back = machine.start_joint_trajectory(_ramp(goal, START_Q, 1.0, "back"))
@@ -141,8 +169,9 @@ def test_unreachable_trajectory_fails_with_a_reason(machine):
     _wait(lambda: handle.status.done, 10, "the timeout")
     assert handle.status is HandleStatus.FAILED
     assert "too-high" in handle.reason and "boom" in handle.reason
-    back = machine.start_joint_trajectory(_ramp(machine.observe().joints.as_array(), START_Q,
-                                                1.0, "back"))
+    back = machine.start_joint_trajectory(
+        _ramp(machine.observe().joints.as_array(), START_Q, 1.0, "back")
+    )
     _wait(lambda: back.status.done, 10, "the return")
 
 
@@ -157,16 +186,22 @@ def test_cancel_stops_the_arm(machine):
     time.sleep(0.5)
     assert machine.observe().joints.position_rad[0] == swing  # stopped, short of the goal
     assert 0.0 < swing < 1.0
-    back = machine.start_joint_trajectory(_ramp(machine.observe().joints.as_array(), START_Q,
-                                                1.0, "back"))
+    back = machine.start_joint_trajectory(
+        _ramp(machine.observe().joints.as_array(), START_Q, 1.0, "back")
+    )
     _wait(lambda: back.status.done, 10, "the return")
 
 
 def test_base_path_is_tracked_over_cmd_vel(machine):
     start = machine.observe().base
     poses = np.array([[start.x + d, start.y, 0.0] for d in np.linspace(0.0, 1.5, 16)])
-    path = BasePath(poses, np.zeros(len(poses), bool), speed_limit_m_s=0.6,
-                    goal_tolerance_m=0.15, goal_tolerance_rad=math.radians(5))
+    path = BasePath(
+        poses,
+        np.zeros(len(poses), bool),
+        speed_limit_m_s=0.6,
+        goal_tolerance_m=0.15,
+        goal_tolerance_rad=math.radians(5),
+    )
     handle = machine.start_base_path(path)
     _wait(lambda: handle.status.done, 30, "the base to reach the goal")
     assert handle.status is HandleStatus.SUCCEEDED, handle.reason
@@ -176,8 +211,7 @@ def test_base_path_is_tracked_over_cmd_vel(machine):
 
 def test_observe_before_anything_arrived_is_a_link_error(link):
     ros, _ = link
-    lonely = RosMachine(ros.node, "nobody", get_machine("cat-320"),
-                        tracker_factory=lambda: None)  # type: ignore[arg-type,return-value]
+    lonely = RosMachine(ros.node, "nobody", get_machine("cat-320"), tracker_factory=lambda: None)  # type: ignore[arg-type,return-value]
     try:
         with pytest.raises(LinkError, match="nobody"):
             lonely.observe()

@@ -29,9 +29,12 @@ def machine():
     domain = 1 + secrets.randbelow(101)  # not seeded: concurrent runs must not share a domain
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        peer = subprocess.Popen([sys.executable, str(PEER), "--world", "demo", "--domain",
-                                 str(domain)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                text=True)
+        peer = subprocess.Popen(
+            [sys.executable, str(PEER), "--world", "demo", "--domain", str(domain)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
         try:
             assert peer.stdout is not None and peer.stdout.readline().strip() == "ready"
             with RosRuntime("executive", domain_id=domain, localhost_only=True) as ros:
@@ -65,8 +68,14 @@ def test_arm_follows_a_trajectory_on_the_simulated_hydraulics(machine):
     q0 = obs.joints.as_array()
     q1 = q0 + np.radians([30.0, 5.0, -5.0, 10.0])
     pos, vel = joint_move(machine.model, q0, q1, 0.7, 0.01)
-    traj = JointTrajectory(np.arange(len(pos)) * 0.01, pos, vel, (("move", 0, len(pos) - 1),),
-                           np.zeros(len(pos), bool), "swing-30")
+    traj = JointTrajectory(
+        np.arange(len(pos)) * 0.01,
+        pos,
+        vel,
+        (("move", 0, len(pos) - 1),),
+        np.zeros(len(pos), bool),
+        "swing-30",
+    )
     handle = machine.start_joint_trajectory(traj)
     _wait_done(handle, traj.duration_s + 15.0)
     assert handle.status is HandleStatus.SUCCEEDED, handle.reason
@@ -78,8 +87,13 @@ def test_tracked_base_follows_the_mpc_over_cmd_vel(machine):
     c, s = math.cos(start.yaw_rad), math.sin(start.yaw_rad)
     d = np.linspace(0.0, 2.0, 21)
     poses = np.column_stack([start.x + c * d, start.y + s * d, np.full(21, start.yaw_rad)])
-    path = BasePath(poses, np.zeros(21, bool), speed_limit_m_s=0.5, goal_tolerance_m=0.25,
-                    goal_tolerance_rad=math.radians(5))
+    path = BasePath(
+        poses,
+        np.zeros(21, bool),
+        speed_limit_m_s=0.5,
+        goal_tolerance_m=0.25,
+        goal_tolerance_rad=math.radians(5),
+    )
     handle = machine.start_base_path(path)
     _wait_done(handle, 40.0)
     assert handle.status is HandleStatus.SUCCEEDED, handle.reason

@@ -18,8 +18,12 @@ TREE = Path(__file__).resolve().parents[2] / "trees" / "library" / "pile.xml"
 
 
 def digsite(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "executive.cli", *args], capture_output=True,
-                          text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "executive.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -38,8 +42,16 @@ def test_task_finishes_with_the_end_condition_everywhere(reference):
     assert summary["regions_meeting_end_condition"] == summary["subtasks"]
     assert summary["mean_fill_ratio"] > 0 and summary["cycles"] > 0
     assert abs(summary["soil_budget_relative_error"]) < 1e-9
-    for name in ("plan.json", "tree.xml", "journal.sqlite", "terrain_before.png",
-                 "terrain_after.png", "plan.png", "fill.png", "kpis.json"):
+    for name in (
+        "plan.json",
+        "tree.xml",
+        "journal.sqlite",
+        "terrain_before.png",
+        "terrain_after.png",
+        "plan.png",
+        "fill.png",
+        "kpis.json",
+    ):
         assert (out / name).stat().st_size > 0, name
 
 
@@ -58,9 +70,22 @@ def _checkpoints(journal: Path) -> int:
 
 def test_sigkill_then_resume_gives_the_same_result(reference, tmp_path):
     out = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-m", "executive.cli", "run", str(TASK), "--seed",
-                             "3", "--out", str(out), "--no-progress"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "executive.cli",
+            "run",
+            str(TASK),
+            "--seed",
+            "3",
+            "--out",
+            str(out),
+            "--no-progress",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.monotonic() + 240
     while _checkpoints(out / "journal.sqlite") < 1:
         assert proc.poll() is None, "the run ended before its first checkpoint"
@@ -74,9 +99,13 @@ def test_sigkill_then_resume_gives_the_same_result(reference, tmp_path):
     assert resumed["resumed"] and resumed["status"] == "SUCCESS"
     assert resumed["terrain_digest"] == reference[0]["terrain_digest"]
     with sqlite3.connect(out / "journal.sqlite") as db:
-        done = [r[0] for r in db.execute(
-            "SELECT subtask FROM events WHERE kind='subtask' AND status='done' ORDER BY id")]
-    assert sorted(done) == sorted(set(done)) == ["rp0/s0", "rp1/s0"]   # none twice, none skipped
+        done = [
+            r[0]
+            for r in db.execute(
+                "SELECT subtask FROM events WHERE kind='subtask' AND status='done' ORDER BY id"
+            )
+        ]
+    assert sorted(done) == sorted(set(done)) == ["rp0/s0", "rp1/s0"]  # none twice, none skipped
 
 
 def test_resume_refuses_a_finished_run(reference):
@@ -85,8 +114,17 @@ def test_resume_refuses_a_finished_run(reference):
 
 
 def test_authored_tree_runs_the_task(tmp_path):
-    res = digsite("run", str(TASK), "--tree", str(TREE), "--seed", "3", "--out",
-                  str(tmp_path / "xml"), "--json")
+    res = digsite(
+        "run",
+        str(TASK),
+        "--tree",
+        str(TREE),
+        "--seed",
+        "3",
+        "--out",
+        str(tmp_path / "xml"),
+        "--json",
+    )
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     assert summary["status"] == "SUCCESS" and summary["coverage"] >= 0.98

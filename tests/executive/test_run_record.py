@@ -15,9 +15,18 @@ from tests.executive.run_helpers import digsite, tiny_pile
 
 
 def _run(tmp: Path, name: str, *extra: str) -> dict:
-    proc = digsite("run", str(tiny_pile(tmp, truck=True)), "--resolution", "0.2", "--out",
-                   str(tmp / name), "--json", *extra, stdout=subprocess.PIPE,
-                   stderr=subprocess.PIPE)
+    proc = digsite(
+        "run",
+        str(tiny_pile(tmp, truck=True)),
+        "--resolution",
+        "0.2",
+        "--out",
+        str(tmp / name),
+        "--json",
+        *extra,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     out, err = proc.communicate(timeout=120)
     assert out, err
     return json.loads(out)
@@ -39,8 +48,9 @@ def messages(recorded):
     out: dict[str, list[tuple[float, object]]] = {}
     with AnyReader([tmp / "run.mcap"]) as reader:
         for conn, t_ns, raw in reader.messages():
-            out.setdefault(conn.topic, []).append((t_ns * 1e-9,
-                                                   reader.deserialize(raw, conn.msgtype)))
+            out.setdefault(conn.topic, []).append(
+                (t_ns * 1e-9, reader.deserialize(raw, conn.msgtype))
+            )
     return out
 
 
@@ -60,8 +70,11 @@ def test_every_tick_records_state_and_tree_status(recorded, messages):
 
 def test_commands_are_recorded_as_the_tree_started_them(recorded, messages):
     tmp, _ = recorded
-    starts = [e for e in Journal(tmp / "run", create=False).events("primitive")
-              if e["name"] in ("dig", "dump")]
+    starts = [
+        e
+        for e in Journal(tmp / "run", create=False).events("primitive")
+        if e["name"] in ("dig", "dump")
+    ]
     assert len(messages["/exc1/joint_trajectory"]) == len(starts)
     assert len(messages["/exc1/joint_trajectory/meta"]) == len(starts)
     traj = messages["/exc1/joint_trajectory"][0][1]
@@ -111,8 +124,15 @@ def test_recording_does_not_change_the_run(recorded, tmp_path):
 
 def test_replay_prints_counts_and_redraws_the_report(recorded, messages, tmp_path):
     tmp, _ = recorded
-    proc = digsite("replay", str(tmp / "run.mcap"), "--json", "--report", str(tmp_path / "rep"),
-                   stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = digsite(
+        "replay",
+        str(tmp / "run.mcap"),
+        "--json",
+        "--report",
+        str(tmp_path / "rep"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     body = json.loads(out[: out.rindex("}") + 1])
@@ -120,8 +140,13 @@ def test_replay_prints_counts_and_redraws_the_report(recorded, messages, tmp_pat
     counts = {t["topic"]: t["count"] for t in body["topics"]}
     assert counts == {topic: len(msgs) for topic, msgs in messages.items()}
     assert body["metadata"]["digsite"]["command"] == "run"
-    for name in ("terrain.png", "trajectories.png", "tree_status.png", "fill_exc1.png",
-                 "kpis.json"):
+    for name in (
+        "terrain.png",
+        "trajectories.png",
+        "tree_status.png",
+        "fill_exc1.png",
+        "kpis.json",
+    ):
         assert (tmp_path / "rep" / name).stat().st_size > 0
 
 

@@ -21,18 +21,21 @@ from pymavlink import mavutil
 mavutil.set_dialect("common")
 m = mavutil.mavlink
 
-COMMANDS = {"pause": (m.MAV_CMD_DO_PAUSE_CONTINUE, 0.0, 0.0),
-            "resume": (m.MAV_CMD_DO_PAUSE_CONTINUE, 1.0, 0.0),
-            "estop": (m.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 21196.0),
-            "arm": (m.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0)}
+COMMANDS = {
+    "pause": (m.MAV_CMD_DO_PAUSE_CONTINUE, 0.0, 0.0),
+    "resume": (m.MAV_CMD_DO_PAUSE_CONTINUE, 1.0, 0.0),
+    "estop": (m.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 21196.0),
+    "arm": (m.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0),
+}
 
 
 def listen(conn, expect: set[int], timeout_s: float) -> dict:
     seen: dict[int, dict] = {}
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        msg = conn.recv_match(type=["HEARTBEAT", "GLOBAL_POSITION_INT", "SYS_STATUS"],
-                              blocking=True, timeout=0.2)
+        msg = conn.recv_match(
+            type=["HEARTBEAT", "GLOBAL_POSITION_INT", "SYS_STATUS"], blocking=True, timeout=0.2
+        )
         if msg is None:
             continue
         entry = seen.setdefault(msg.get_srcSystem(), {"heartbeats": 0, "signed": True})
@@ -44,8 +47,15 @@ def listen(conn, expect: set[int], timeout_s: float) -> dict:
         elif msg.get_type() == "SYS_STATUS":
             entry["health"] = msg.onboard_control_sensors_health
         else:
-            entry["position"] = [msg.lat, msg.lon, msg.alt, msg.relative_alt, msg.vx, msg.vy,
-                                 msg.hdg]
+            entry["position"] = [
+                msg.lat,
+                msg.lon,
+                msg.alt,
+                msg.relative_alt,
+                msg.vx,
+                msg.vy,
+                msg.hdg,
+            ]
         if expect <= {s for s, e in seen.items() if e["heartbeats"] and "position" in e}:
             break
     return seen
@@ -68,8 +78,11 @@ def send(conn, spec: str, own_sysid: int) -> dict:
     while time.monotonic() < deadline:
         ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
         if ack is not None and ack.get_srcSystem() == target and ack.command == command:
-            return {"spec": spec, "result": ack.result,
-                    "signed": bool(getattr(ack, "_signed", False))}
+            return {
+                "spec": spec,
+                "result": ack.result,
+                "signed": bool(getattr(ack, "_signed", False)),
+            }
     return {"spec": spec, "result": None}
 
 
@@ -82,8 +95,11 @@ def main() -> None:
     ap.add_argument("--sysid", type=int, default=255)
     ap.add_argument("--listen-s", type=float, default=20.0, help="give up listening after this")
     args = ap.parse_args()
-    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{args.port}", source_system=args.sysid,
-                                      source_component=m.MAV_COMP_ID_MISSIONPLANNER)
+    conn = mavutil.mavlink_connection(
+        f"udpin:127.0.0.1:{args.port}",
+        source_system=args.sysid,
+        source_component=m.MAV_COMP_ID_MISSIONPLANNER,
+    )
     if args.key:
         conn.setup_signing(bytes.fromhex(args.key), sign_outgoing=True)
     print("ready", flush=True)

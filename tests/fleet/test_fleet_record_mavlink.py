@@ -22,9 +22,21 @@ ACCEPTED, DENIED, PAUSED = 0, 2, 2
 
 
 def _simulate(out: Path, *extra: str) -> dict:
-    proc = digsite("fleet", "simulate", str(SITE), "--hours", "0.1", "--travel", "distribution",
-                   "--out", str(out), "--json", *extra, stdout=subprocess.PIPE,
-                   stderr=subprocess.PIPE)
+    proc = digsite(
+        "fleet",
+        "simulate",
+        str(SITE),
+        "--hours",
+        "0.1",
+        "--travel",
+        "distribution",
+        "--out",
+        str(out),
+        "--json",
+        *extra,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     stdout, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err
     return json.loads(stdout)
@@ -36,8 +48,9 @@ def test_recording_holds_trucks_beds_events_and_kpis_and_changes_nothing(tmp_pat
     plain = _simulate(tmp_path / "plain")
     recorded = _simulate(tmp_path / "rec", "--record", str(tmp_path / "shift.mcap"))
     drop = {"wall_s", "rtf"}
-    assert {k: v for k, v in recorded.items() if k not in drop} == \
-        {k: v for k, v in plain.items() if k not in drop}
+    assert {k: v for k, v in recorded.items() if k not in drop} == {
+        k: v for k, v in plain.items() if k not in drop
+    }
     counts: dict[str, int] = {}
     beds, kpis = [], None
     with AnyReader([tmp_path / "shift.mcap"]) as reader:
@@ -58,14 +71,30 @@ def test_recording_holds_trucks_beds_events_and_kpis_and_changes_nothing(tmp_pat
 def test_a_ground_station_sees_every_vehicle_and_pauses_a_loader(tmp_path):
     port = free_udp_port()
     # system ids: exc1 1, exc2 2, t1..t6 3..8 (sorted names); exc2 loads the trucks
-    gcs = subprocess.Popen([sys.executable, str(GCS), "--port", str(port), "--expect",
-                            ",".join(str(i) for i in range(1, 9)), "seen", "hold:100",
-                            "send:2:pause", "hold:60", "send:2:resume", "send:3:pause", "drain"],
-                           stdout=subprocess.PIPE, text=True)
+    gcs = subprocess.Popen(
+        [
+            sys.executable,
+            str(GCS),
+            "--port",
+            str(port),
+            "--expect",
+            ",".join(str(i) for i in range(1, 9)),
+            "seen",
+            "hold:100",
+            "send:2:pause",
+            "hold:60",
+            "send:2:resume",
+            "send:3:pause",
+            "drain",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert gcs.stdout is not None and gcs.stdout.readline().strip() == "ready"
-        kpis = _simulate(tmp_path / "out", "--mavlink", f"udpout:127.0.0.1:{port}",
-                         "--real-time-factor", "100")
+        kpis = _simulate(
+            tmp_path / "out", "--mavlink", f"udpout:127.0.0.1:{port}", "--real-time-factor", "100"
+        )
         station = json.loads(gcs.communicate(timeout=60)[0])
     finally:
         if gcs.poll() is None:
@@ -79,8 +108,11 @@ def test_a_ground_station_sees_every_vehicle_and_pauses_a_loader(tmp_path):
     paused_s, resumed_s = ops[0]["t_s"], ops[1]["t_s"]
     assert resumed_s - paused_s >= 59.0
     with (tmp_path / "out" / "passes.csv").open() as f:
-        passes = [(float(r["t_s"]), float(r["cycle_s"])) for r in csv.DictReader(f)
-                  if r["excavator"] == "exc2"]
+        passes = [
+            (float(r["t_s"]), float(r["cycle_s"]))
+            for r in csv.DictReader(f)
+            if r["excavator"] == "exc2"
+        ]
     assert not [t for t, _ in passes if paused_s < t <= resumed_s], "a pass landed while paused"
     after = [(t, c) for t, c in passes if t > resumed_s]
     # the first shift's truck is under the bucket at 100 s: its pass under way lands 60 s late

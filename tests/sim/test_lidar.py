@@ -43,16 +43,21 @@ def test_returns_lie_on_the_surface_and_in_the_field_of_view() -> None:
     assert np.abs(el).max() <= cfg.v_fov_deg / 2 + 1.0
     rng_m = np.linalg.norm(pts - np.array(ORIGIN, dtype=np.float32), axis=1)
     assert rng_m.min() >= cfg.min_range_m - 1e-3 and rng_m.max() <= cfg.max_range_m + 1e-3
-    on_pile = (np.abs(pts[:, 0] - 12.0) < 1.5) & (np.abs(pts[:, 1]) < 1.5)      # the flat top
+    on_pile = (np.abs(pts[:, 0] - 12.0) < 1.5) & (np.abs(pts[:, 1]) < 1.5)  # the flat top
     assert on_pile.sum() > 100 and np.allclose(pts[on_pile, 2], 1.5, atol=0.02)
 
 
 def test_a_hill_hides_what_is_behind_it() -> None:
     t = Terrain.flat(-10.0, -30.0, 60.0, 60.0)
-    t.add_pile(rectangle((10.0, 0.0), 0.0, 2.0, 30.0), 3.5)   # a wall 3.5 m high
+    t.add_pile(rectangle((10.0, 0.0), 0.0, 2.0, 30.0), 3.5)  # a wall 3.5 m high
     cfg = LidarConfig(range_noise_m=0.0, h_fov_deg=30.0)
-    pts = scan(SurfaceSampler(t), ORIGIN, sensor_rotation(0.0, math.radians(10), 0.0), cfg,
-               np.random.default_rng(0))
+    pts = scan(
+        SurfaceSampler(t),
+        ORIGIN,
+        sensor_rotation(0.0, math.radians(10), 0.0),
+        cfg,
+        np.random.default_rng(0),
+    )
     behind = pts[:, 0] > 11.5
     shadow = behind & (pts[:, 0] < 11.0 + 2.0 * (3.5 - 0.0) / (4.0 - 3.5))
     assert shadow.sum() == 0, "the ground right behind the wall is in its shadow"
@@ -66,7 +71,7 @@ def test_truck_beds_are_seen() -> None:
     truck.deposit(bp.x, bp.y, 2.0, 35.0)
     cfg = LidarConfig(range_noise_m=0.0)
     rot = sensor_rotation(0.0, math.radians(35), math.atan2(-9.0, 8.0))
-    high = (0.0, 0.0, 8.0)              # from a cab at 4 m the rails hide the bed floor
+    high = (0.0, 0.0, 8.0)  # from a cab at 4 m the rails hide the bed floor
     pts = scan(SurfaceSampler(t, [truck]), high, rot, cfg, np.random.default_rng(0))
     # well inside the rails: a ray meeting a rail's inner face is placed within a sample of it
     local = np.array([truck.bed_local(x, y) for x, y in pts[:, :2].astype(float)])
@@ -112,7 +117,7 @@ def test_lazy_scan_sees_the_terrain_as_observed(cat320) -> None:
     lazy_w.advance(0.2)
     cloud = lazy_m.observe().cloud
     assert not cloud.evaluated
-    for k in range(30):            # dig a hole in view before anyone reads the points
+    for k in range(30):  # dig a hole in view before anyone reads the points
         x = 8.0 + 0.05 * k
         lazy_w.terrain.cut_strip((x, 0.0, -1.0), (x + 0.05, 0.0, -1.0), (0.0, 1.0), 1.3, 10.0)
     lazy_w.advance(0.3)
@@ -134,7 +139,7 @@ def test_pending_scan_journal_stays_short_while_the_executive_keeps_observing(de
     w, m, truck = demo
     h = m.start_joint_trajectory(cycle_trajectory(w, m, truck, depth_m=0.5))
     longest = 0
-    obs = m.observe()                      # like a blackboard always holding the last one
+    obs = m.observe()  # like a blackboard always holding the last one
     while h.status.value == "RUNNING":
         w.advance(0.1)
         obs = m.observe()
@@ -148,7 +153,7 @@ def test_pending_scan_sees_the_truck_as_observed() -> None:
 
     def looking_at_the_truck():  # type: ignore[no-untyped-def]
         w, m, truck = demo_world(seed=9)
-        m.base.yaw = -math.pi / 2           # set directly: a fixture
+        m.base.yaw = -math.pi / 2  # set directly: a fixture
         m.base.fit(w.terrain, force=True)
         w.advance(0.1)
         return w, m, truck
@@ -159,7 +164,7 @@ def test_pending_scan_sees_the_truck_as_observed() -> None:
     _, m, truck = looking_at_the_truck()
     cloud = m.observe().cloud
     bp = truck.bed_pose()
-    truck.deposit(bp.x, bp.y, 3.0, 35.0)    # and the truck moves off, before anyone looks
+    truck.deposit(bp.x, bp.y, 3.0, 35.0)  # and the truck moves off, before anyone looks
     truck.set_pose(Pose2D(truck.pose.x + 3.0, truck.pose.y, 0.0))
     assert not cloud.evaluated
     assert np.array_equal(cloud.points_map, expected)

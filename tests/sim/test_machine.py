@@ -17,8 +17,9 @@ from skills.machine import BasePath, HandleStatus, JointTrajectory, Machine
 
 def move_to(model, q0, q1, frac=0.7, may_cut=False, label="move") -> JointTrajectory:
     p, v = joint_move(model, np.asarray(q0, float), np.asarray(q1, float), frac, 0.01)
-    return JointTrajectory(np.arange(len(p)) * 0.01, p, v, (("move", 0, len(p) - 1),),
-                           np.full(len(p), may_cut), label)
+    return JointTrajectory(
+        np.arange(len(p)) * 0.01, p, v, (("move", 0, len(p) - 1),), np.full(len(p), may_cut), label
+    )
 
 
 def run(world: World, handle, timeout_s: float = 60.0) -> None:
@@ -57,13 +58,16 @@ def test_follows_a_joint_trajectory_closely(cat320) -> None:
     assert w.time_s < traj.duration_s + 1.0
 
 
-@pytest.mark.parametrize("bad, match", [
-    ("nan", "NaN or infinite"),
-    ("range", "leaves its range"),
-    ("start", "starts .* away"),
-    ("shape", r"\(N, 4\)|must be"),
-    ("times", "increase strictly"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        ("nan", "NaN or infinite"),
+        ("range", "leaves its range"),
+        ("start", "starts .* away"),
+        ("shape", r"\(N, 4\)|must be"),
+        ("times", "increase strictly"),
+    ],
+)
 def test_bad_trajectories_are_refused_and_change_nothing(cat320, bad, match) -> None:
     w, m = flat_world(cat320)
     q0 = np.array(m.joints_true())
@@ -100,8 +104,13 @@ def test_cancel_and_preempt(cat320) -> None:
     q = np.array(m.joints_true())
     h2 = m.start_joint_trajectory(move_to(cat320, q, q + np.radians([30, 0, 0, 0])))
     w.advance(0.2)
-    h3 = m.start_joint_trajectory(move_to(cat320, np.array(m.joints_true()),
-                                          np.array(m.joints_true()) + np.radians([-10, 0, 0, 0])))
+    h3 = m.start_joint_trajectory(
+        move_to(
+            cat320,
+            np.array(m.joints_true()),
+            np.array(m.joints_true()) + np.radians([-10, 0, 0, 0]),
+        )
+    )
     assert h2.status is HandleStatus.CANCELLED
     run(w, h3)
     assert h3.status is HandleStatus.SUCCEEDED
@@ -109,7 +118,7 @@ def test_cancel_and_preempt(cat320) -> None:
 
 def test_tracking_error_fails_the_handle(cat320) -> None:
     w, m = flat_world(cat320)
-    m.set_joint_gain("boom", 0.0)                 # a dead boom valve
+    m.set_joint_gain("boom", 0.0)  # a dead boom valve
     q0 = np.array(m.joints_true())
     h = m.start_joint_trajectory(move_to(cat320, q0, q0 + np.radians([0, 30, 0, 0])))
     run(w, h)
@@ -165,7 +174,7 @@ def test_dig_dump_cycle_fills_the_truck(demo) -> None:
 
 def test_dump_that_misses_lands_on_the_terrain(demo) -> None:
     w, m, truck = demo
-    truck.depart()                                # the truck leaves before the dump
+    truck.depart()  # the truck leaves before the dump
     h = run_cycle(w, m, truck)
     assert h.status is HandleStatus.SUCCEEDED, h.reason
     assert m.last_dump is not None and m.last_dump.target == "terrain"
@@ -261,7 +270,7 @@ def test_fault_injection_lidar_and_localisation(cat320) -> None:
 
 def test_a_sluggish_joint_that_never_settles_fails(cat320) -> None:
     w, m = flat_world(cat320)
-    m.set_joint_gain("stick", 0.02)               # moves, but far too slowly
+    m.set_joint_gain("stick", 0.02)  # moves, but far too slowly
     q0 = np.array(m.joints_true())
     h = m.start_joint_trajectory(move_to(cat320, q0, q0 + np.radians([0, 0, 8.0, 0])))
     run(w, h)

@@ -32,7 +32,7 @@ def test_flat_grid_and_cell_centres() -> None:
 
 
 def test_height_at_is_bilinear_between_centres() -> None:
-    h = np.arange(12.0).reshape(3, 4)            # h = 4 iy + ix
+    h = np.arange(12.0).reshape(3, 4)  # h = 4 iy + ix
     t = Terrain(h, origin_xy=(0.0, 0.0), resolution_m=1.0)
     pts = np.array([[0.5, 0.5], [1.0, 0.5], [1.25, 1.75], [-5.0, -5.0], [9.0, 9.0]])
     expect = [0.0, 0.5, 4 * 1.25 + 0.75, 0.0, 11.0]
@@ -66,8 +66,15 @@ def test_stats_in_polygon_sector_and_region() -> None:
     assert sec.max_m == 2.0 and 0 < sec.mean_m < 2.0
     area = 0.5 * math.radians(40.0) * (7.0**2 - 3.0**2)
     assert sec.area_m2 == pytest.approx(area, rel=0.03)
-    region = LocalRegion.build(RegionShape.SECTOR, 0.0, math.radians(40.0), 3.0, 7.0, pose,
-                               rectangle((10.0, 10.0), 0.0, 20.0, 20.0))
+    region = LocalRegion.build(
+        RegionShape.SECTOR,
+        0.0,
+        math.radians(40.0),
+        3.0,
+        7.0,
+        pose,
+        rectangle((10.0, 10.0), 0.0, 20.0, 20.0),
+    )
     reg = t.stats_in_region(region)
     assert reg.cells == sec.cells and reg.max_m == sec.max_m
     empty = t.stats_in_polygon(rectangle((-50.0, -50.0), 0.0, 1.0, 1.0))
@@ -103,7 +110,7 @@ def test_cut_stops_when_the_bucket_is_full_in_the_order_met() -> None:
 
 def test_cut_never_goes_below_the_hard_layer() -> None:
     t = flat(z=1.0)
-    t.set_hard_layer(0.3)           # rock 0.3 m under the design surface z = 1.0: at z = 0.7
+    t.set_hard_layer(0.3)  # rock 0.3 m under the design surface z = 1.0: at z = 0.7
     assert t.hard_z is not None and float(t.hard_z.max()) == pytest.approx(0.7)
     t.cut_strip((6.0, 4.0, 0.0), (4.0, 4.0, 0.0), (0.0, 1.0), 1.0, 100.0)
     assert float(t.heights.min()) == pytest.approx(0.7)
@@ -111,7 +118,7 @@ def test_cut_never_goes_below_the_hard_layer() -> None:
 
 def test_deposit_forms_a_repose_pile_and_keeps_volume() -> None:
     t = flat(z=0.0)
-    added = t.deposit((5.05, 4.05), 1.19, repose_deg=35.0)     # a cell centre: the apex
+    added = t.deposit((5.05, 4.05), 1.19, repose_deg=35.0)  # a cell centre: the apex
     assert added == pytest.approx(1.19, rel=1e-12)
     assert t.total_volume_m3(0.0) == pytest.approx(1.19, rel=1e-12)
     gy, gx = np.gradient(t.heights, RES)
@@ -140,7 +147,7 @@ def test_deposit_off_the_grid_is_refused() -> None:
 
 def test_relax_moves_material_downhill_and_keeps_volume() -> None:
     t = flat(z=0.0)
-    t.add_pile(rectangle((5.0, 4.0), 0.0, 1.0, 1.0), 2.0)      # a steep box
+    t.add_pile(rectangle((5.0, 4.0), 0.0, 1.0, 1.0), 2.0)  # a steep box
     v0 = t.total_volume_m3()
     iters = t.relax(35.0, max_iter=2000, tol_m=1e-3)
     assert iters < 2000
@@ -152,8 +159,8 @@ def test_relax_moves_material_downhill_and_keeps_volume() -> None:
 
 def test_relax_respects_the_hard_layer() -> None:
     h = np.zeros((40, 40))
-    h[:, 20:] = 1.0                                    # a 1 m step of soil ...
-    t = Terrain(h, resolution_m=RES, hard_z=np.where(h > 0, 0.8, 0.0))   # ... on rock at 0.8
+    h[:, 20:] = 1.0  # a 1 m step of soil ...
+    t = Terrain(h, resolution_m=RES, hard_z=np.where(h > 0, 0.8, 0.0))  # ... on rock at 0.8
     t.relax(35.0, max_iter=3000)
     assert (t.heights[:, 20:] >= 0.8 - 1e-12).all()
 
@@ -187,8 +194,9 @@ def _random_ops(t: Terrain, rng: np.random.Generator, n: int) -> float:
             p1 = (x + step * math.cos(ang), y + step * math.sin(ang), rng.uniform(-1.0, 2.0))
             lat = (-math.sin(ang + rng.normal(0, 0.3)), math.cos(ang + rng.normal(0, 0.3)))
             n_ = math.hypot(*lat)
-            held += t.cut_strip(p0, p1, (lat[0] / n_, lat[1] / n_), rng.uniform(0.3, 2.0),
-                                rng.uniform(0.0, 2.0))
+            held += t.cut_strip(
+                p0, p1, (lat[0] / n_, lat[1] / n_), rng.uniform(0.3, 2.0), rng.uniform(0.0, 2.0)
+            )
         elif op < 8 and held > 0:
             v = held * rng.uniform(0.0, 1.0)
             held -= t.deposit((x, y), v, repose_deg=rng.uniform(25.0, 45.0))
@@ -202,8 +210,11 @@ def _random_ops(t: Terrain, rng: np.random.Generator, n: int) -> float:
 def test_soil_is_conserved_under_random_operations(seed: int, hard: bool) -> None:
     rng = np.random.default_rng(seed)
     t = Terrain.flat(0.0, 0.0, 6.0, 5.0, resolution_m=0.1)
-    t.add_pile(rectangle((3.0, 2.5), rng.uniform(0, 3), 3.0, 2.0), rng.uniform(0.2, 1.5),
-               side_slope_deg=rng.uniform(20, 60))
+    t.add_pile(
+        rectangle((3.0, 2.5), rng.uniform(0, 3), 3.0, 2.0),
+        rng.uniform(0.2, 1.5),
+        side_slope_deg=rng.uniform(20, 60),
+    )
     if hard:
         t.set_hard_layer(rng.uniform(0.0, 0.5))
     datum = -5.0

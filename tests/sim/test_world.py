@@ -26,16 +26,16 @@ def test_same_scenario_and_seed_give_bit_identical_terrain() -> None:
     b, wb = scripted_run(11)
     assert a == b
     assert wa.trucks["t1"].load.tobytes() == wb.trucks["t1"].load.tobytes()
-    c, _ = scripted_run(12)            # the encoders' noise reaches the valves: seeds differ
+    c, _ = scripted_run(12)  # the encoders' noise reaches the valves: seeds differ
     assert c != a
 
 
 def test_checkpoint_mid_trajectory_restores_bit_exactly(tmp_path) -> None:
     w, m, t = demo_world(seed=5)
     h = m.start_joint_trajectory(cycle_trajectory(w, m, t, depth_m=0.5))
-    w.advance(7.3)                     # in the middle of the drag
+    w.advance(7.3)  # in the middle of the drag
     assert h.status is HandleStatus.RUNNING and m.bucket_m3 > 0
-    assert len(m.observe().cloud.points_map) > 0      # a scan in the cache travels too
+    assert len(m.observe().cloud.points_map) > 0  # a scan in the cache travels too
     path = w.save_checkpoint(tmp_path / "mid.npz")
     w.advance(12.0)
     reference = (w.terrain.digest(), t.load.tobytes(), m.joints_true(), m.observe().base)
@@ -45,8 +45,12 @@ def test_checkpoint_mid_trajectory_restores_bit_exactly(tmp_path) -> None:
     h2 = m2.active_joint_handle
     assert h2 is not None and h2.status is HandleStatus.RUNNING
     fresh.advance(12.0)
-    assert (fresh.terrain.digest(), t2.load.tobytes(), m2.joints_true(),
-            m2.observe().base) == reference
+    assert (
+        fresh.terrain.digest(),
+        t2.load.tobytes(),
+        m2.joints_true(),
+        m2.observe().base,
+    ) == reference
     loaded = World.load_checkpoint(path, expected_fingerprint=w.fingerprint())
     loaded.advance(12.0)
     assert loaded.terrain.digest() == reference[0]
@@ -154,8 +158,9 @@ def test_spill_when_a_dump_misses_the_site(cat320) -> None:
     w = World(Terrain.flat(-7.0, -7.0, 14.0, 14.0), seed=0)
     m = w.add_excavator("ex1", cat320, Pose2D(0.0, 0.0, 0.0))
     plan = DigPlan(0.0, 6.5, 0.0, depth_m=0.4, dump_xy_map=(0.0, -7.6), dump_z_map=3.0)
-    h = m.start_joint_trajectory(dig_dump_trajectory(cat320, m.joints_true(), m.true_pose2d(),
-                                                     m.base.z, plan))
+    h = m.start_joint_trajectory(
+        dig_dump_trajectory(cat320, m.joints_true(), m.true_pose2d(), m.base.z, plan)
+    )
     w.run_until_idle(60.0)
     assert h.status is HandleStatus.SUCCEEDED, h.reason
     assert m.last_dump is not None and m.last_dump.target == "spill"
@@ -179,8 +184,7 @@ def test_two_excavators_and_two_trucks_work_side_by_side(cat320) -> None:
         side = -6.8 if y < 0 else 6.8
         truck = w.add_truck(f"t{k}", TruckSpec(), Pose2D(1.7, y + side, 0.0))
         pairs.append((m, truck))
-    handles = [m.start_joint_trajectory(cycle_trajectory(w, m, tr, depth_m=0.5))
-               for m, tr in pairs]
+    handles = [m.start_joint_trajectory(cycle_trajectory(w, m, tr, depth_m=0.5)) for m, tr in pairs]
     while any(h.status is HandleStatus.RUNNING for h in handles):
         w.advance(0.1)
         for m, _ in pairs:
@@ -197,7 +201,7 @@ def test_checkpoint_refuses_a_base_path_it_cannot_save(tmp_path, cat320) -> None
     from skills.controllers import PurePursuitTracker
     from skills.machine import BasePath
 
-    class Opaque:                                      # a tracker without state_dict()
+    class Opaque:  # a tracker without state_dict()
         def __init__(self, model):  # type: ignore[no-untyped-def]
             self.inner = PurePursuitTracker(model)
 
@@ -215,4 +219,4 @@ def test_checkpoint_refuses_a_base_path_it_cannot_save(tmp_path, cat320) -> None
     with pytest.raises(SimulationError, match="state_dict"):
         w.save_checkpoint(tmp_path / "c.npz")
     w.run_until_idle(60.0)
-    w.save_checkpoint(tmp_path / "c.npz")             # between commands it is fine
+    w.save_checkpoint(tmp_path / "c.npz")  # between commands it is fine

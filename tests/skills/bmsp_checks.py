@@ -39,8 +39,12 @@ def colliding_poses(poses: np.ndarray, grid: OccupancyGrid) -> np.ndarray:
     bad = []
     for i, p in enumerate(poses):
         corners = fp.corners(p)
-        if (corners[:, 0].min() < x0 or corners[:, 0].max() > x1
-                or corners[:, 1].min() < y0 or corners[:, 1].max() > y1):
+        if (
+            corners[:, 0].min() < x0
+            or corners[:, 0].max() > x1
+            or corners[:, 1].min() < y0
+            or corners[:, 1].max() > y1
+        ):
             bad.append(i)
             continue
         if tree is None:
@@ -70,4 +74,5 @@ def curvatures(poses: np.ndarray) -> np.ndarray:
 def assert_turning_radius(poses: np.ndarray, radius_m: float, rel_tol: float = 0.01) -> None:
     k = curvatures(poses)
     assert k.max() <= (1.0 + rel_tol) / radius_m, (
-        f"turns with radius {1.0 / k.max():.3f} m < {radius_m} m at step {int(k.argmax())}")
+        f"turns with radius {1.0 / k.max():.3f} m < {radius_m} m at step {int(k.argmax())}"
+    )

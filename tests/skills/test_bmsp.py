@@ -26,7 +26,7 @@ MODEL = get_machine("cat-320")
 def grid_with(boxes=(), shape=(160, 160)) -> OccupancyGrid:
     occ = np.zeros(shape, dtype=bool)
     for x0, y0, x1, y1 in boxes:
-        occ[int(y0 * 4):int(y1 * 4), int(x0 * 4):int(x1 * 4)] = True
+        occ[int(y0 * 4) : int(y1 * 4), int(x0 * 4) : int(x1 * 4)] = True
     return OccupancyGrid.from_occupied(occ, footprint=MODEL.footprint_m)
 
 
@@ -43,13 +43,13 @@ def test_the_output_is_a_base_path_with_the_moves_constraints():
     assert path.speed_limit_m_s == 0.6
     assert path.goal_tolerance_m == 0.2
     assert path.goal_tolerance_rad == pytest.approx(math.radians(3))
-    assert not path.reverse.any()                  # reverse not allowed
+    assert not path.reverse.any()  # reverse not allowed
     assert_collision_free(path.poses, grid)
     # the machine's soft-ground radius (4 m) wins over the move's 3 m
     assert_turning_radius(path.poses, MODEL.min_turning_radius_soft_m)
     assert np.allclose(path.poses[-1], [26.0, 6.0, -math.pi / 2])
     spacing = np.hypot(*np.diff(path.poses[:, :2], axis=0).T)
-    assert np.median(spacing) >= 0.2 and spacing.max() <= 0.4      # waypoints about every 0.25 m
+    assert np.median(spacing) >= 0.2 and spacing.max() <= 0.4  # waypoints about every 0.25 m
 
 
 def test_constraints_are_capped_by_the_machine():
@@ -81,8 +81,14 @@ def test_a_blocked_nominal_path_is_replanned_around_the_obstacle():
     assert plan.source == "hybrid_astar" and plan.planned is not None
     assert_collision_free(plan.path.poses, grid)
     assert_turning_radius(plan.path.poses, MODEL.min_turning_radius_soft_m)
-    ompl = plan_base_move_detailed(a, line_move(a, b), grid, MODEL, backend="ompl",
-                                   planner_options={"seed": 4, "planner": "rrtstar"})
+    ompl = plan_base_move_detailed(
+        a,
+        line_move(a, b),
+        grid,
+        MODEL,
+        backend="ompl",
+        planner_options={"seed": 4, "planner": "rrtstar"},
+    )
     assert ompl.source == "ompl:rrtstar"
     assert_collision_free(ompl.path.poses, grid)
 
@@ -95,7 +101,7 @@ def test_already_there_is_an_in_place_path():
 
 
 def test_unknown_backend_and_unreachable_targets_are_reported():
-    grid = grid_with(boxes=[(0.0, 19.0, 40.0, 21.0)])     # a wall across the site
+    grid = grid_with(boxes=[(0.0, 19.0, 40.0, 21.0)])  # a wall across the site
     a = Pose2D(10.0, 10.0, 0.0)
     with pytest.raises(InputError, match="valid: hybrid_astar, ompl"):
         plan_base_move(a, Pose2D(10, 30, 0), grid, MODEL, backend="dijkstra")
@@ -123,7 +129,7 @@ def test_planning_from_a_point_cloud_drops_nan_points_and_avoids_the_pile():
     assert plan.source == "hybrid_astar"
     assert_collision_free(plan.path.poses, plan.grid)
     d = np.hypot(plan.path.poses[:, 0] - 20.0, plan.path.poses[:, 1] - 10.0)
-    assert d.min() > 3.0 / 0.7                       # outside the pile's toe
+    assert d.min() > 3.0 / 0.7  # outside the pile's toe
 
 
 def test_an_empty_cloud_is_a_clear_planning_error():
@@ -157,12 +163,13 @@ def test_every_move_of_the_papers_large_pile_plan_can_be_planned_on_open_ground(
     origin = (min(xs) - 15.0, min(ys) - 15.0)
     size = (max(xs) - min(xs) + 30.0, max(ys) - min(ys) + 30.0)
     shape = (math.ceil(size[1] / 0.25), math.ceil(size[0] / 0.25))
-    grid = OccupancyGrid.from_occupied(np.zeros(shape, bool), origin_xy=origin,
-                                       footprint=model.footprint_m)
+    grid = OccupancyGrid.from_occupied(
+        np.zeros(shape, bool), origin_xy=origin, footprint=model.footprint_m
+    )
     sources = set()
     for prev, rp in zip(plan.route_points[:-1], plan.route_points[1:], strict=True):
         result = plan_base_move_detailed(prev.move.target, rp.move, grid, model)
         sources.add(result.source)
         assert_turning_radius(result.path.poses, model.min_turning_radius_soft_m)
         assert np.allclose(result.path.poses[-1, :2], [rp.move.target.x, rp.move.target.y])
-    assert "nominal" in sources                        # lines and U-turn arcs used as planned
+    assert "nominal" in sources  # lines and U-turn arcs used as planned

@@ -33,7 +33,7 @@ def test_pid_feed_forward_and_proportional() -> None:
 def test_pid_integral_clamps_and_stops_while_saturated() -> None:
     gains = PidGains(kp=1.0, ki=10.0, integral_limit=0.05)
     pid = PidController(gains, out_limit=0.5)
-    for _ in range(1000):                        # huge error: saturated the whole time
+    for _ in range(1000):  # huge error: saturated the whole time
         out = pid.update(10.0, 0.0, 0.0, 0.01)
     assert out == 0.5
     assert pid.integral == 0.0, "no integration while saturated in the error's direction"
@@ -50,7 +50,7 @@ def test_pid_closes_a_dead_band_offset() -> None:
     table = ValveTable.progressive(0.5, dead_band_ma=200.0)
     pid = PidController(PidGains(), out_limit=0.5)
     q, v, dt = 0.0, 0.0, 0.01
-    plant = ValveTable.progressive(0.5, dead_band_ma=260.0)   # worse dead band than the table
+    plant = ValveTable.progressive(0.5, dead_band_ma=260.0)  # worse dead band than the table
     for _ in range(600):
         u = pid.update(0.2, 0.0, q, dt)
         v += (plant.velocity_for(table.current_for(u)) - v) * 0.1
@@ -85,14 +85,17 @@ def test_valve_table_rejects_non_monotone() -> None:
 
 def test_joint_tables_full_flow_at_the_rate_limit() -> None:
     tables = joint_tables(MODEL)
-    assert [t.max_velocity for t in tables] == [MODEL.joint(n).rate_rad_s
-                                                for n in ("swing", "boom", "stick", "bucket")]
+    assert [t.max_velocity for t in tables] == [
+        MODEL.joint(n).rate_rad_s for n in ("swing", "boom", "stick", "bucket")
+    ]
 
 
 # -- pure pursuit on an ideal unicycle (the simulator's own base is tested in tests/sim) ----------
 
-def drive(tracker: BaseTracker, path: BasePath, start: Pose2D, t_max: float = 120.0
-          ) -> tuple[Pose2D, str | None, float, list[float]]:
+
+def drive(
+    tracker: BaseTracker, path: BasePath, start: Pose2D, t_max: float = 120.0
+) -> tuple[Pose2D, str | None, float, list[float]]:
     tracker.reset(path)
     x, y, h = start.x, start.y, start.heading_rad
     v = w = 0.0
@@ -112,8 +115,9 @@ def drive(tracker: BaseTracker, path: BasePath, start: Pose2D, t_max: float = 12
     return Pose2D(x, y, h), "timeout", t, speeds
 
 
-def straight(x0: float, x1: float, heading: float = 0.0, n: int = 40, reverse: bool = False
-             ) -> tuple[np.ndarray, np.ndarray]:
+def straight(
+    x0: float, x1: float, heading: float = 0.0, n: int = 40, reverse: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     xs = np.linspace(x0, x1, n)
     return np.column_stack([xs, np.zeros(n), np.full(n, heading)]), np.full(n, reverse)
 
@@ -143,8 +147,9 @@ def test_pure_pursuit_follows_a_cusp_and_a_curve() -> None:
     arc = np.column_stack([6.0 - 5.0 * np.sin(ang), 5.0 - 5.0 * np.cos(ang), -ang])
     poses = np.vstack([a, arc[1:]])
     rev = np.concatenate([ra, np.full(len(arc) - 1, True)])
-    path = BasePath(poses, rev, speed_limit_m_s=1.0, goal_tolerance_m=0.25,
-                    goal_tolerance_rad=math.radians(4))
+    path = BasePath(
+        poses, rev, speed_limit_m_s=1.0, goal_tolerance_m=0.25, goal_tolerance_rad=math.radians(4)
+    )
     assert [r for _, r in split_segments(path)] == [False, True]
     end, failure, _, speeds = drive(PurePursuitTracker(MODEL), path, Pose2D(0.0, 0.0, 0.0))
     assert failure is None
@@ -167,7 +172,7 @@ def test_pure_pursuit_reports_no_progress() -> None:
     tracker = PurePursuitTracker(MODEL)
     tracker.reset(BasePath(poses, rev, speed_limit_m_s=1.0))
     cmd = None
-    for k in range(400):                           # the base never moves
+    for k in range(400):  # the base never moves
         cmd = tracker.command(Pose2D(0.0, 0.0, 0.0), 0.0, 0.0, k * 0.1)
         if cmd.failure:
             break

@@ -24,8 +24,7 @@ def plane_cloud(rng: np.random.Generator, n: int, slope: float = 0.1) -> np.ndar
 def test_max_and_mean_per_cell() -> None:
     pts = np.array([[0.05, 0.05, 1.0], [0.15, 0.15, 3.0], [0.3, 0.05, 2.0]])
     hm_max = LocalHeightmap.from_points(pts, (0.0, 0.0, 0.4, 0.2), 0.2, fill="none")
-    hm_mean = LocalHeightmap.from_points(pts, (0.0, 0.0, 0.4, 0.2), 0.2, reduce="mean",
-                                         fill="none")
+    hm_mean = LocalHeightmap.from_points(pts, (0.0, 0.0, 0.4, 0.2), 0.2, reduce="mean", fill="none")
     assert hm_max.shape == (1, 2)
     assert hm_max.heights_m[0].tolist() == [3.0, 2.0]
     assert hm_mean.heights_m[0].tolist() == [2.0, 2.0]
@@ -50,8 +49,9 @@ def test_non_finite_points_dropped_and_counted() -> None:
     pts = np.array([[0.1, 0.1, 1.0], [np.nan, 0.1, 1.0], [0.1, np.inf, 2.0], [0.3, 0.1, -np.inf]])
     kept, dropped = finite_points(pts)
     assert len(kept) == 1 and dropped == 3
-    hm = LocalHeightmap.from_points(PointCloud(pts.astype(np.float32), 0.0, dropped_invalid=2),
-                                    (0.0, 0.0, 0.4, 0.4), 0.2)
+    hm = LocalHeightmap.from_points(
+        PointCloud(pts.astype(np.float32), 0.0, dropped_invalid=2), (0.0, 0.0, 0.4, 0.4), 0.2
+    )
     assert hm.dropped_invalid == 5
     assert hm.n_points == 1
 
@@ -68,8 +68,15 @@ def test_bad_shapes_and_bounds_are_clear_errors() -> None:
 def test_region_bounds_mask_and_queries() -> None:
     rng = np.random.default_rng(3)
     pts = plane_cloud(rng, 20000, slope=0.0)
-    region = LocalRegion.build(RegionShape.RECTANGLE, 0.0, 2.0, 1.0, 3.0, Pose2D(0.0, 2.0, 0.0),
-                               [[-10, -10], [10, -10], [10, 10], [-10, 10]])
+    region = LocalRegion.build(
+        RegionShape.RECTANGLE,
+        0.0,
+        2.0,
+        1.0,
+        3.0,
+        Pose2D(0.0, 2.0, 0.0),
+        [[-10, -10], [10, -10], [10, 10], [-10, 10]],
+    )
     hm = LocalHeightmap.from_points(pts, region, 0.25, reduce="mean")
     mask = hm.region_mask(region)
     assert mask.sum() == pytest.approx(region.area_m2 / hm.cell_area_m2, rel=0.05)

@@ -13,14 +13,14 @@ from skills.hybrid_astar import hybrid_astar
 from skills.occupancy import OccupancyGrid
 from tests.skills.bmsp_checks import assert_collision_free, assert_turning_radius
 
-FOOTPRINT = (4.45, 3.17)     # Cat 320 tracks
-RADIUS = 4.0                 # its soft-ground minimum turning radius
+FOOTPRINT = (4.45, 3.17)  # Cat 320 tracks
+RADIUS = 4.0  # its soft-ground minimum turning radius
 
 
 def field(shape=(120, 120), boxes=(), res=0.25) -> OccupancyGrid:
     occ = np.zeros(shape, dtype=bool)
-    for x0, y0, x1, y1 in boxes:   # metres
-        occ[int(y0 / res):int(y1 / res), int(x0 / res):int(x1 / res)] = True
+    for x0, y0, x1, y1 in boxes:  # metres
+        occ[int(y0 / res) : int(y1 / res), int(x0 / res) : int(x1 / res)] = True
     return OccupancyGrid.from_occupied(occ, resolution_m=res, footprint=FOOTPRINT)
 
 
@@ -42,7 +42,7 @@ def test_a_path_around_a_wall_is_free_and_keeps_the_turning_radius():
     start, goal = Pose2D(6.0, 5.0, math.pi / 2), Pose2D(23.0, 5.0, -math.pi / 2)
     path = hybrid_astar(start, goal, grid, turning_radius_m=RADIUS)
     check(path, start, goal, grid)
-    assert path.poses[:, 1].max() > 20.0          # it went round the wall's end
+    assert path.poses[:, 1].max() > 20.0  # it went round the wall's end
     assert path.expansions > 0 and path.elapsed_s > 0.0
 
 
@@ -55,7 +55,7 @@ def test_the_same_problem_gives_the_same_path():
 
 
 def test_turning_round_in_a_tight_space_uses_reverse_and_cusps():
-    grid = field(shape=(40, 120))                  # 30 x 10 m: too narrow for a forward U-turn
+    grid = field(shape=(40, 120))  # 30 x 10 m: too narrow for a forward U-turn
     start, goal = Pose2D(12.0, 5.0, 0.0), Pose2D(16.0, 5.0, math.pi)
     path = hybrid_astar(start, goal, grid, turning_radius_m=RADIUS)
     check(path, start, goal, grid)
@@ -90,8 +90,14 @@ def test_occupied_goal_and_start_are_reported():
 
 
 def test_a_walled_in_goal_is_unreachable_with_a_reason():
-    grid = field(boxes=[(17.0, 17.0, 29.0, 18.0), (17.0, 28.0, 29.0, 29.0),
-                        (17.0, 17.0, 18.0, 29.0), (28.0, 17.0, 29.0, 29.0)])
+    grid = field(
+        boxes=[
+            (17.0, 17.0, 29.0, 18.0),
+            (17.0, 28.0, 29.0, 29.0),
+            (17.0, 17.0, 18.0, 29.0),
+            (28.0, 17.0, 29.0, 29.0),
+        ]
+    )
     with pytest.raises(PlanningError, match="no corridor wide enough"):
         hybrid_astar(Pose2D(6, 6, 0), Pose2D(23, 23, 0), grid, turning_radius_m=RADIUS)
 
@@ -120,22 +126,26 @@ def random_field(seed: int, n_boxes: int) -> OccupancyGrid:
     for _ in range(n_boxes):
         x, y = rng.integers(0, 120, size=2)
         w, h = rng.integers(2, 14, size=2)
-        occ[y:y + h, x:x + w] = True
-    occ[4:40, 4:40] = False       # keep start and goal clear
+        occ[y : y + h, x : x + w] = True
+    occ[4:40, 4:40] = False  # keep start and goal clear
     occ[80:116, 80:116] = False
     return OccupancyGrid.from_occupied(occ, footprint=FOOTPRINT)
 
 
 @settings(max_examples=25)
-@given(seed=st.integers(0, 100_000), n_boxes=st.integers(0, 40),
-       goal_heading=st.sampled_from([0.0, math.pi / 2, math.pi, -math.pi / 2]),
-       reverse=st.booleans())
+@given(
+    seed=st.integers(0, 100_000),
+    n_boxes=st.integers(0, 40),
+    goal_heading=st.sampled_from([0.0, math.pi / 2, math.pi, -math.pi / 2]),
+    reverse=st.booleans(),
+)
 def test_random_obstacle_fields_give_free_paths_or_reasons(seed, n_boxes, goal_heading, reverse):
     grid = random_field(seed, n_boxes)
     start, goal = Pose2D(5.0, 5.0, 0.0), Pose2D(25.0, 25.0, goal_heading)
     try:
-        path = hybrid_astar(start, goal, grid, turning_radius_m=RADIUS, reverse_allowed=reverse,
-                            max_expansions=4000)
+        path = hybrid_astar(
+            start, goal, grid, turning_radius_m=RADIUS, reverse_allowed=reverse, max_expansions=4000
+        )
     except PlanningError as exc:
         assert "no path" in str(exc) or "no corridor" in str(exc)
         return

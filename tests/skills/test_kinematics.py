@@ -33,7 +33,7 @@ def test_fk_ik_round_trip(name: str, data: st.DataObject) -> None:
     q = np.array(data.draw(_joints(name)))
     pts = forward(model, q)
     radius = math.hypot(pts.teeth[0], pts.teeth[1])
-    assume(radius > 0.5)                     # the swing angle is defined by the teeth direction
+    assume(radius > 0.5)  # the swing angle is defined by the teeth direction
     assume(abs(q[0]) < math.pi - 1e-6)
     q2 = inverse(model, pts.teeth, pts.pitch_rad)
     assert q2 == pytest.approx(q, abs=1e-7)

@@ -27,7 +27,13 @@ def test_the_problem_is_dpp_and_is_built_once():
     problem = mpc.problem
     assert problem.is_dpp()
     assert {p.name() for p in problem.parameters()} == {
-        "e0", "v_ref", "omega_ref", "v_lo", "v_hi", "u_prev"}
+        "e0",
+        "v_ref",
+        "omega_ref",
+        "v_lo",
+        "v_hi",
+        "u_prev",
+    }
     for k in range(3):
         mpc.solve((0.0, 0.1 * k, 0.0), straight_reference(20, 0.5))
     assert mpc.problem is problem
@@ -38,11 +44,11 @@ def test_it_steers_back_onto_the_reference():
     ref = straight_reference(20, 0.5)
     v, om, info = mpc.solve(Pose2D(0.0, 0.5, 0.0), ref, u_prev=(0.5, 0.0))
     assert info["ok"] and info["status"] == "optimal"
-    assert om < 0.0 and 0.3 < v <= MODEL.travel_speed_m_s     # left of the path: turn right
+    assert om < 0.0 and 0.3 < v <= MODEL.travel_speed_m_s  # left of the path: turn right
     v, om, _ = mpc.solve(Pose2D(0.0, -0.5, 0.0), ref, u_prev=(0.5, 0.0))
     assert om > 0.0
     v, om, _ = mpc.solve(Pose2D(0.0, 0.0, 0.2), ref, u_prev=(0.5, 0.0))
-    assert om < 0.0                                        # heading left of the path
+    assert om < 0.0  # heading left of the path
 
 
 def test_commands_stay_within_the_speed_and_turn_rate_limits():
@@ -53,7 +59,7 @@ def test_commands_stay_within_the_speed_and_turn_rate_limits():
         v, om, info = mpc.solve(state, ref)
         assert info["ok"]
         assert abs(v) <= 0.8 + 1e-9 and abs(om) <= 0.3 + 1e-9
-    back = straight_reference(20, -0.5)                  # reversing along the x axis
+    back = straight_reference(20, -0.5)  # reversing along the x axis
     v, _, _ = mpc.solve((0.0, 0.0, 0.0), back)
     assert v < 0.0
 
@@ -65,6 +71,7 @@ def test_a_reference_of_the_wrong_shape_is_an_input_error():
 
 
 # -- tracking through the simulator's SimMachine ---------------------------------------------------
+
 
 def sim_world(piles=(), size_m: float = 40.0):
     from sim.terrain import Terrain
@@ -78,12 +85,14 @@ def sim_world(piles=(), size_m: float = 40.0):
 
 def truth_grid(world) -> OccupancyGrid:
     t = world.terrain
-    return OccupancyGrid.from_heightmap(t.heights, origin_xy=t.origin_xy,
-                                        resolution_m=t.resolution_m, footprint=MODEL.footprint_m)
+    return OccupancyGrid.from_heightmap(
+        t.heights, origin_xy=t.origin_xy, resolution_m=t.resolution_m, footprint=MODEL.footprint_m
+    )
 
 
-def drive(world, path: BasePath, start: Pose2D, *, limit_s: float = 200.0, fault=None,
-          **tracker_options):
+def drive(
+    world, path: BasePath, start: Pose2D, *, limit_s: float = 200.0, fault=None, **tracker_options
+):
     """Drive ``path`` with the MPC tracker on a SimMachine at the world's 10 Hz; returns
     (handle, true final pose, true poses every 0.1 s, the tracker)."""
     from skills.machine import HandleStatus
@@ -107,15 +116,18 @@ def drive(world, path: BasePath, start: Pose2D, *, limit_s: float = 200.0, fault
 
 
 def cross_track(trace: np.ndarray, path: BasePath) -> float:
-    d = np.hypot(trace[:, None, 0] - path.poses[None, :, 0],
-                 trace[:, None, 1] - path.poses[None, :, 1])
+    d = np.hypot(
+        trace[:, None, 0] - path.poses[None, :, 0], trace[:, None, 1] - path.poses[None, :, 1]
+    )
     return float(d.min(axis=1).max())
 
 
 def goal_errors(path: BasePath, pose: Pose2D) -> tuple[float, float]:
     g = path.goal
-    return (math.hypot(pose.x - g.x, pose.y - g.y),
-            abs(math.remainder(pose.heading_rad - g.heading_rad, 2 * math.pi)))
+    return (
+        math.hypot(pose.x - g.x, pose.y - g.y),
+        abs(math.remainder(pose.heading_rad - g.heading_rad, 2 * math.pi)),
+    )
 
 
 def test_tracks_a_u_turn_round_a_pile_and_stops_within_tolerance():
@@ -124,16 +136,15 @@ def test_tracks_a_u_turn_round_a_pile_and_stops_within_tolerance():
     world = sim_world(piles=[(16.0, 0.0, 20.0, 22.0, 2.0)])
     grid = truth_grid(world)
     start, target = Pose2D(10.0, 6.0, math.pi / 2), Pose2D(26.0, 6.0, -math.pi / 2)
-    path = plan_base_move(start, target, grid, MODEL, reverse_allowed=False,
-                          speed_limit_m_s=0.79)
+    path = plan_base_move(start, target, grid, MODEL, reverse_allowed=False, speed_limit_m_s=0.79)
     handle, pose, trace, tracker = drive(world, path, start)
     assert handle.status is HandleStatus.SUCCEEDED, handle.reason
     dist, dh = goal_errors(path, pose)
     assert dist <= 0.2 and dh <= math.radians(3.0)
     assert cross_track(trace, path) < 0.3
-    assert trace[:, 1].max() > 22.0                      # it drove round the pile's end
-    assert_collision_free(trace, grid)                  # the machine itself, not only the plan
-    assert len(tracker.solve_times_s) > 100             # one MPC solve per 10 Hz step
+    assert trace[:, 1].max() > 22.0  # it drove round the pile's end
+    assert_collision_free(trace, grid)  # the machine itself, not only the plan
+    assert len(tracker.solve_times_s) > 100  # one MPC solve per 10 Hz step
 
 
 def test_tracks_a_turn_with_cusps_in_reverse():
@@ -176,7 +187,7 @@ def test_a_base_that_does_not_move_fails_for_lack_of_progress():
     path = plan_base_move(start, Pose2D(25.0, 10.0, 0.0), truth_grid(world), MODEL)
 
     def seized(t, machine):
-        machine.base.gain = 0.0                         # the travel motors give no flow
+        machine.base.gain = 0.0  # the travel motors give no flow
 
     handle, _, _, _ = drive(world, path, start, fault=seized, stall_timeout_s=3.0)
     assert handle.status is HandleStatus.FAILED
@@ -193,7 +204,7 @@ def test_a_push_off_the_path_fails_on_the_tracking_error_bound():
 
     def slide(t, machine):
         if abs(t - 5.0) < 1e-6:
-            machine.base.y += 2.0                        # the machine slides 2 m sideways
+            machine.base.y += 2.0  # the machine slides 2 m sideways
 
     handle, _, _, _ = drive(world, path, start, fault=slide)
     assert handle.status is HandleStatus.FAILED

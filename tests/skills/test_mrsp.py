@@ -41,17 +41,29 @@ ORIGIN = BasePose(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def sector(beta_deg: float = 70.0) -> LocalRegion:
-    return LocalRegion.build(RegionShape.SECTOR, 0.0, math.radians(beta_deg), 4.5, 7.0,
-                             Pose2D(0.0, 0.0, 0.0), WORLD)
+    return LocalRegion.build(
+        RegionShape.SECTOR, 0.0, math.radians(beta_deg), 4.5, 7.0, Pose2D(0.0, 0.0, 0.0), WORLD
+    )
 
 
-def cone(x: np.ndarray, y: np.ndarray, cx: float = 6.0, cy: float = 0.5, h: float = 1.2,
-         slope: float = 0.5) -> np.ndarray:
+def cone(
+    x: np.ndarray,
+    y: np.ndarray,
+    cx: float = 6.0,
+    cy: float = 0.5,
+    h: float = 1.2,
+    slope: float = 0.5,
+) -> np.ndarray:
     return np.clip(h - slope * np.hypot(x - cx, y - cy), 0.0, None)
 
 
-def sample(fn, rng: np.random.Generator, n: int = 60_000, noise_m: float = 0.01,
-           box: tuple[float, float, float, float] = (0.0, -6.0, 10.0, 6.0)) -> np.ndarray:
+def sample(
+    fn,
+    rng: np.random.Generator,
+    n: int = 60_000,
+    noise_m: float = 0.01,
+    box: tuple[float, float, float, float] = (0.0, -6.0, 10.0, 6.0),
+) -> np.ndarray:
     xy = rng.uniform(box[:2], box[2:], size=(n, 2))
     return np.column_stack([xy, fn(xy[:, 0], xy[:, 1]) + rng.normal(0.0, noise_m, n)])
 
@@ -59,14 +71,17 @@ def sample(fn, rng: np.random.Generator, n: int = 60_000, noise_m: float = 0.01,
 def random_pile(rng: np.random.Generator, res: float = 0.1) -> Terrain:
     t = Terrain.flat(-2.0, -8.0, 14.0, 16.0, res)
     centre = (rng.uniform(5.0, 6.5), rng.uniform(-1.5, 1.5))
-    t.add_pile(rectangle(centre, rng.uniform(0, math.pi), rng.uniform(2.5, 4.5),
-                         rng.uniform(2.5, 4.5)), rng.uniform(0.5, 1.5),
-               side_slope_deg=rng.uniform(25.0, 40.0))
+    t.add_pile(
+        rectangle(centre, rng.uniform(0, math.pi), rng.uniform(2.5, 4.5), rng.uniform(2.5, 4.5)),
+        rng.uniform(0.5, 1.5),
+        side_slope_deg=rng.uniform(25.0, 40.0),
+    )
     return t
 
 
-def terrain_cloud(t: Terrain, rng: np.random.Generator, n: int = 60_000,
-                  noise_m: float = 0.01) -> np.ndarray:
+def terrain_cloud(
+    t: Terrain, rng: np.random.Generator, n: int = 60_000, noise_m: float = 0.01
+) -> np.ndarray:
     x0, y0, x1, y1 = t.bounds
     xy = rng.uniform((x0, y0), (x1, y1), size=(n, 2))
     return np.column_stack([xy, t.height_at(xy) + rng.normal(0.0, noise_m, n)])
@@ -74,11 +89,14 @@ def terrain_cloud(t: Terrain, rng: np.random.Generator, n: int = 60_000,
 
 def cut_with_sim_kernel(t: Terrain, path_map: np.ndarray, swing_map_rad: float) -> float:
     lateral = (-math.sin(swing_map_rad), math.cos(swing_map_rad))
-    return sum(t.cut_strip(a, b, lateral, MODEL.bucket_width_m, MODEL.bucket_heaped_m3 * 10)
-               for a, b in itertools.pairwise(path_map))
+    return sum(
+        t.cut_strip(a, b, lateral, MODEL.bucket_width_m, MODEL.bucket_heaped_m3 * 10)
+        for a, b in itertools.pairwise(path_map)
+    )
 
 
 # -- region state ---------------------------------------------------------------------------------
+
 
 def test_region_state_matches_the_analytic_terrain() -> None:
     rng = np.random.default_rng(1)
@@ -95,10 +113,10 @@ def test_coverage_says_how_much_of_the_region_the_scan_saw() -> None:
     rng = np.random.default_rng(13)
     pts = sample(cone, rng)
     assert region_state(pts, sector()).coverage > 0.95
-    half = pts[pts[:, 1] > 0.0]                 # the cab looked away from one side
+    half = pts[pts[:, 1] > 0.0]  # the cab looked away from one side
     st_ = region_state(half, sector())
     assert 0.35 < st_.coverage < 0.65
-    edge = half[half[:, 1] > 2.5]               # a sliver of the region only
+    edge = half[half[:, 1] > 2.5]  # a sliver of the region only
     flat = edge.copy()
     flat[:, 2] = -0.05
     assert region_state(flat, sector()).coverage < 0.2
@@ -138,8 +156,10 @@ def test_nan_points_dropped_and_counted() -> None:
 
 # -- attack point ---------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("base", [ORIGIN, BasePose(0.4, -0.3, 0.1, 0.02, -0.03, math.radians(8),
-                                                   0.0)])
+
+@pytest.mark.parametrize(
+    "base", [ORIGIN, BasePose(0.4, -0.3, 0.1, 0.02, -0.03, math.radians(8), 0.0)]
+)
 def test_attack_point_is_offset_beyond_the_highest_point(base: BasePose) -> None:
     rng = np.random.default_rng(4)
     pts = sample(cone, rng)
@@ -166,13 +186,16 @@ def test_region_stays_fixed_in_the_map_when_the_base_drifts() -> None:
     assert region_state(pts, region).highest_xy_map == region_state(pts, region).highest_xy_map
     assert a1.highest_m == a0.highest_m
     local = region.seen_from(drifted.pose2d())
-    assert local.alpha_rad == pytest.approx(-math.radians(4.0) + math.atan2(
-        region.centroid_map[1] - 0.2, region.centroid_map[0] - 0.3), abs=1e-9)
+    assert local.alpha_rad == pytest.approx(
+        -math.radians(4.0) + math.atan2(region.centroid_map[1] - 0.2, region.centroid_map[0] - 0.3),
+        abs=1e-9,
+    )
     # the attack point moves with the line from the new base origin, in the map by < offset
     assert math.hypot(a1.x_map - a0.x_map, a1.y_map - a0.y_map) < 0.2
 
 
 # -- dig parameters -------------------------------------------------------------------------------
+
 
 def test_dig_parameters_fill_the_bucket_on_a_large_pile() -> None:
     rng = np.random.default_rng(6)
@@ -207,13 +230,13 @@ def test_dig_stays_within_floor_depth_and_reach(seed: int, goal: float) -> None:
         assert "nothing to dig" in str(exc)
         return
     path = d.teeth_path_level(MODEL.bucket_m, 0.05)
-    assert path[:, 2].min() >= goal - 0.05 - 1e-9             # floor tolerance documented
+    assert path[:, 2].min() >= goal - 0.05 - 1e-9  # floor tolerance documented
     s = np.hypot(path[:, 0], path[:, 1])
     surface = t.height_at(path[:, :2])
     depth = MAX_CUT_DEPTH_BUCKETS * MODEL.bucket_m
-    assert (surface - path[:, 2]).max() <= depth + 0.1        # + slack of the estimate
+    assert (surface - path[:, 2]).max() <= depth + 0.1  # + slack of the estimate
     knots = d.knots_sz(MODEL.bucket_m)
-    assert knots[2, 0] >= 4.5 - 1.0 - 1e-9                   # drag end: near margin
+    assert knots[2, 0] >= 4.5 - 1.0 - 1e-9  # drag end: near margin
     assert s.max() <= d.radius_m + 1e-9
 
 
@@ -221,11 +244,13 @@ def test_penetration_scale_gives_a_shallower_cut() -> None:
     rng = np.random.default_rng(7)
     pts = sample(cone, rng)
     full = dig_parameters(pts, sector(), ORIGIN, MODEL, target_height_m=0.0)
-    shallow = dig_parameters(pts, sector(), ORIGIN, MODEL, target_height_m=0.0,
-                             penetration_scale=0.4)
+    shallow = dig_parameters(
+        pts, sector(), ORIGIN, MODEL, target_height_m=0.0, penetration_scale=0.4
+    )
     surf = lambda p: cone(p[:, 0], p[:, 1])  # noqa: E731
-    depth = lambda d: float((surf(d.teeth_path_level(MODEL.bucket_m)) -  # noqa: E731
-                             d.teeth_path_level(MODEL.bucket_m)[:, 2]).max())
+    depth = lambda d: float(  # noqa: E731
+        (surf(d.teeth_path_level(MODEL.bucket_m)) - d.teeth_path_level(MODEL.bucket_m)[:, 2]).max()
+    )
     assert depth(shallow) < depth(full)
     assert depth(shallow) <= 0.4 * MAX_CUT_DEPTH_BUCKETS * MODEL.bucket_m + 0.08
     with pytest.raises(PlanningError, match="penetration_scale"):
@@ -235,8 +260,9 @@ def test_penetration_scale_gives_a_shallower_cut() -> None:
 def test_unreachable_region_is_a_clear_error() -> None:
     rng = np.random.default_rng(8)
     pts = sample(lambda x, y: cone(x, y, cx=26.0, cy=0.0), rng, box=(20.0, -4.0, 32.0, 4.0))
-    far = LocalRegion.build(RegionShape.SECTOR, 0.0, math.radians(40), 22.0, 30.0, ORIGIN.pose2d(),
-                            WORLD)
+    far = LocalRegion.build(
+        RegionShape.SECTOR, 0.0, math.radians(40), 22.0, 30.0, ORIGIN.pose2d(), WORLD
+    )
     with pytest.raises(PlanningError, match="out of the arm's reach"):
         dig_parameters(pts, far, ORIGIN, MODEL, target_height_m=0.0)
 
@@ -258,6 +284,7 @@ def test_roll_and_pitch_frames_round_trip() -> None:
 
 # -- end conditions (paper 4.1.4) -----------------------------------------------------------------
 
+
 def flat_with_bump(avg: float, bump: float) -> np.ndarray:
     """A cloud over the sector: flat at ``avg`` with a small (area-negligible) bump of ``bump``."""
     g = np.mgrid[0:8:0.05, -5:5:0.05].reshape(2, -1).T
@@ -267,17 +294,20 @@ def flat_with_bump(avg: float, bump: float) -> np.ndarray:
     return np.column_stack([g, z])
 
 
-@pytest.mark.parametrize(("avg", "bump", "rigid", "regular", "loose"), [
-    (-0.02, -0.01, True, True, True),      # everything below g
-    (-0.02, 0.05, False, True, True),      # a bump above g but within the margin b = 0.1
-    (-0.02, 0.30, False, False, True),     # a bump above g + b, average below
-    (0.03, 0.03, False, False, False),     # average above g
-])
-def test_end_condition_table(avg: float, bump: float, rigid: bool, regular: bool,
-                             loose: bool) -> None:
+@pytest.mark.parametrize(
+    ("avg", "bump", "rigid", "regular", "loose"),
+    [
+        (-0.02, -0.01, True, True, True),  # everything below g
+        (-0.02, 0.05, False, True, True),  # a bump above g but within the margin b = 0.1
+        (-0.02, 0.30, False, False, True),  # a bump above g + b, average below
+        (0.03, 0.03, False, False, False),  # average above g
+    ],
+)
+def test_end_condition_table(
+    avg: float, bump: float, rigid: bool, regular: bool, loose: bool
+) -> None:
     pts = flat_with_bump(avg, bump)
-    got = {mode: mrsp_cycle_done(pts, sector(), EndCondition(mode, 0.1), 0.0)
-           for mode in EndMode}
+    got = {mode: mrsp_cycle_done(pts, sector(), EndCondition(mode, 0.1), 0.0) for mode in EndMode}
     assert got == {EndMode.RIGID: rigid, EndMode.REGULAR: regular, EndMode.LOOSE: loose}
 
 
@@ -299,8 +329,9 @@ def bed_cloud(bed: TruckBed, heap_u: float | None, rng: np.random.Generator) -> 
 
 def in_bed(bed: TruckBed, x: float, y: float, margin: float) -> bool:
     lu, lv = bed.pose.to_local(np.array([[x, y]]))[0]
-    return (abs(lu) <= bed.length_m / 2 - margin + 1e-9
-            and abs(lv) <= bed.width_m / 2 - margin + 1e-9)
+    return (
+        abs(lu) <= bed.length_m / 2 - margin + 1e-9 and abs(lv) <= bed.width_m / 2 - margin + 1e-9
+    )
 
 
 def test_no_truck_spotted_means_wait() -> None:
@@ -310,12 +341,13 @@ def test_no_truck_spotted_means_wait() -> None:
 @pytest.mark.parametrize("heap_u", [-1.6, 1.6])
 def test_truck_mode_picks_the_lowest_spot_inside_the_bed(heap_u: float) -> None:
     rng = np.random.default_rng(10)
-    t = dump_target(DumpMode.TRUCK, ORIGIN, MODEL, points_map=bed_cloud(BED, heap_u, rng),
-                    truck=BED)
+    t = dump_target(
+        DumpMode.TRUCK, ORIGIN, MODEL, points_map=bed_cloud(BED, heap_u, rng), truck=BED
+    )
     assert t is not None and t.truck_id == "t1" and t.mode is DumpMode.TRUCK
     assert in_bed(BED, t.drop_x_map, t.drop_y_map, 0.3)
     lu = BED.pose.to_local(np.array([[t.drop_x_map, t.drop_y_map]]))[0, 0]
-    assert np.sign(lu) == -np.sign(heap_u) and abs(lu - heap_u) > 1.5    # away from the heap
+    assert np.sign(lu) == -np.sign(heap_u) and abs(lu - heap_u) > 1.5  # away from the heap
     assert t.spot_height_m == pytest.approx(BED.floor_z_m, abs=0.05)
     # curled, the teeth are level with the pin and over the near rail: clear of it; opened,
     # they are a bucket length below the pin: clear of the floor and the heap this load makes
@@ -334,21 +366,23 @@ def test_truck_mode_lands_the_load_inside_the_bed_for_any_release_opening() -> N
         assert in_bed(BED, x, y, 0.3 - 1e-6)
     # the nominal release lands on the chosen spot
     off = drop_offset_m(MODEL, DROP_OPENING_RAD)
-    assert (t.x_map + off * math.cos(t.swing_rad), t.y_map + off * math.sin(t.swing_rad)) == \
-        pytest.approx((t.drop_x_map, t.drop_y_map), abs=1e-9)
+    assert (
+        t.x_map + off * math.cos(t.swing_rad),
+        t.y_map + off * math.sin(t.swing_rad),
+    ) == pytest.approx((t.drop_x_map, t.drop_y_map), abs=1e-9)
 
 
 def test_truck_mode_goes_where_the_load_is_low_and_refuses_a_heaped_bed() -> None:
     rng = np.random.default_rng(11)
     pts = bed_cloud(BED, None, rng)
     front = BED.pose.to_local(pts[:, :2])[:, 0] > 0.0
-    pts[front, 2] = BED.rail_z_m + 0.2               # the front half heaped above the rails
+    pts[front, 2] = BED.rail_z_m + 0.2  # the front half heaped above the rails
     t = dump_target(DumpMode.TRUCK, ORIGIN, MODEL, points_map=pts, truck=BED)
     assert t is not None
     assert BED.pose.to_local(np.array([[t.drop_x_map, t.drop_y_map]]))[0, 0] < 0.0
     # the sweep of the opening bucket clears the heap next to the spot
     assert t.z_map >= BED.rail_z_m + 0.2 + 0.3 - 1e-9
-    pts[:, 2] = BED.rail_z_m + 1.5                   # heaped high everywhere: no safe spot
+    pts[:, 2] = BED.rail_z_m + 1.5  # heaped high everywhere: no safe spot
     with pytest.raises(PlanningError, match=r"truck 't1'.*reachable"):
         dump_target(DumpMode.TRUCK, ORIGIN, MODEL, points_map=pts, truck=BED)
 
@@ -360,14 +394,15 @@ def test_unreachable_or_tiny_truck_bed_is_a_clear_error() -> None:
     tiny = TruckBed("tiny", BED.pose, 0.4, 0.4, 1.7, 2.9)
     with pytest.raises(PlanningError, match="no room clear of the rails"):
         dump_target(DumpMode.TRUCK, ORIGIN, MODEL, truck=tiny)
-    narrow = TruckBed("narrow", Pose2D(0.0, -7.0, 0.0), 5.2, 0.9, 1.7, 2.9)   # side-on, 0.9 m
+    narrow = TruckBed("narrow", Pose2D(0.0, -7.0, 0.0), 5.2, 0.9, 1.7, 2.9)  # side-on, 0.9 m
     with pytest.raises(PlanningError, match="clear of the rails"):
         dump_target(DumpMode.TRUCK, ORIGIN, MODEL, truck=narrow)
 
 
 def test_truck_mode_never_loads_past_the_maximum_payload() -> None:
-    loaded = TruckBed("t1", BED.pose, 5.2, 2.3, 1.7, 2.9, payload_t=22.5, rated_payload_t=20.0,
-                      max_payload_t=24.0)
+    loaded = TruckBed(
+        "t1", BED.pose, 5.2, 2.3, 1.7, 2.9, payload_t=22.5, rated_payload_t=20.0, max_payload_t=24.0
+    )
     assert dump_target(DumpMode.TRUCK, ORIGIN, MODEL, truck=loaded, bucket_load_t=1.4)
     with pytest.raises(PlanningError, match=r"'t1' is full: 22\.5 t aboard plus 2\.1 t"):
         dump_target(DumpMode.TRUCK, ORIGIN, MODEL, truck=loaded, bucket_load_t=2.1)
@@ -390,8 +425,9 @@ def test_fixed_mode_is_a_point_in_the_base_frame() -> None:
 def test_fixed_point_too_low_is_raised_to_clear_the_ground() -> None:
     rng = np.random.default_rng(12)
     ground = sample(lambda x, y: np.zeros_like(x), rng, box=(-2.0, -9.0, 4.0, -4.0))
-    t = dump_target(DumpSpec(DumpMode.FIXED, point_base_m=(0.5, -6.5, 0.5)), ORIGIN, MODEL,
-                    points_map=ground)
+    t = dump_target(
+        DumpSpec(DumpMode.FIXED, point_base_m=(0.5, -6.5, 0.5)), ORIGIN, MODEL, points_map=ground
+    )
     assert t is not None and t.z_b >= MODEL.bucket_m + 0.3 - 0.05
 
 
@@ -401,7 +437,7 @@ def test_floating_mode_takes_the_plan_point_in_the_map() -> None:
     assert t is not None and (t.drop_x_map, t.drop_y_map) == pytest.approx((5.0, -4.0))
     assert t.z_map >= 4.5
     spec = DumpSpec(DumpMode.FLOATING, points_map_m=((30.0, 0.0, 4.0), (5.0, -4.0, 4.5)))
-    near = dump_target(spec, base, MODEL)           # the spec's point nearest the base
+    near = dump_target(spec, base, MODEL)  # the spec's point nearest the base
     assert near is not None and (near.drop_x_map, near.drop_y_map) == pytest.approx((5.0, -4.0))
     with pytest.raises(PlanningError, match="out of reach"):
         dump_target(DumpMode.FLOATING, base, MODEL, plan_point_map=(40.0, 0.0, 4.0))

@@ -40,8 +40,9 @@ GOAL_M = 0.0
 END = EndCondition(EndMode.REGULAR, 0.1)
 LIDAR = LidarConfig(tilt_deg=22.0)
 WORLD_CLIP = [[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]]
-REGION = LocalRegion.build(RegionShape.SECTOR, 0.0, math.radians(50.0), 4.5, 7.0,
-                           Pose2D(0.0, 0.0, 0.0), WORLD_CLIP)
+REGION = LocalRegion.build(
+    RegionShape.SECTOR, 0.0, math.radians(50.0), 4.5, 7.0, Pose2D(0.0, 0.0, 0.0), WORLD_CLIP
+)
 SEEDS = (0, 1, 2, 3)
 MAX_CYCLES = 30
 
@@ -63,18 +64,20 @@ def pile_world(seed: int) -> tuple[World, SimMachine, SimTruck]:
     rng = np.random.default_rng(seed)
     t = Terrain.flat(-8.0, -14.0, 24.0, 26.0, 0.1)
     centre = (rng.uniform(5.3, 6.2), rng.uniform(-0.8, 0.8))
-    t.add_pile(rectangle(centre, rng.uniform(0, math.pi), rng.uniform(3.5, 5.0),
-                         rng.uniform(3.5, 5.0)), rng.uniform(0.8, 1.3),
-               side_slope_deg=rng.uniform(30.0, 40.0))
+    t.add_pile(
+        rectangle(centre, rng.uniform(0, math.pi), rng.uniform(3.5, 5.0), rng.uniform(3.5, 5.0)),
+        rng.uniform(0.8, 1.3),
+        side_slope_deg=rng.uniform(30.0, 40.0),
+    )
     w = World(t, seed=seed)
     m = w.add_excavator("ex1", MODEL, Pose2D(0.0, 0.0, 0.0), lidar=LIDAR)
     truck = w.add_truck("t1", TruckSpec.tipper_20t(), Pose2D(2.7, -7.0, 0.0))
     return w, m, truck
 
 
-def run_to_end(w: World, m: SimMachine, traj: JointTrajectory,
-               grab_at_s: float | None = None) -> tuple[HandleStatus, str | None,
-                                                        PointCloud | None]:
+def run_to_end(
+    w: World, m: SimMachine, traj: JointTrajectory, grab_at_s: float | None = None
+) -> tuple[HandleStatus, str | None, PointCloud | None]:
     """Run a trajectory to its end; optionally keep the scan ``grab_at_s`` into it."""
     h = m.start_joint_trajectory(traj)
     start = w.time_s
@@ -89,7 +92,7 @@ def run_to_end(w: World, m: SimMachine, traj: JointTrajectory,
 def dig_dump_loop(seed: int) -> PileRun:
     w, m, truck = pile_world(seed)
     out = PileRun(world=w)
-    bed_cloud: PointCloud | None = None      # the last scan taken while facing the truck
+    bed_cloud: PointCloud | None = None  # the last scan taken while facing the truck
     for _ in range(MAX_CYCLES):
         w.advance(0.1)
         obs = m.observe()
@@ -108,9 +111,14 @@ def dig_dump_loop(seed: int) -> PileRun:
         out.fills_m3.append(m.bucket_m3)
         out.predicted_m3.append(d.predicted_volume_m3)
         obs = m.observe()
-        target = dump_target(DumpMode.TRUCK, obs.base, MODEL, points_map=bed_cloud,
-                             truck=truck.bed(),
-                             bucket_load_t=obs.bucket_load_m3 * w.soil.density_t_m3)
+        target = dump_target(
+            DumpMode.TRUCK,
+            obs.base,
+            MODEL,
+            points_map=bed_cloud,
+            truck=truck.bed(),
+            bucket_load_t=obs.bucket_load_m3 * w.soil.density_t_m3,
+        )
         assert target is not None
         # back facing the region's centre, so the next scan sees all of it
         face = REGION.seen_from(obs.base.pose2d()).alpha_rad
@@ -132,13 +140,14 @@ def runs() -> dict[int, PileRun]:
 
 
 @pytest.mark.parametrize("seed", SEEDS)
-def test_loop_clears_a_sector_to_the_regular_end_condition(runs: dict[int, PileRun],
-                                                           seed: int) -> None:
+def test_loop_clears_a_sector_to_the_regular_end_condition(
+    runs: dict[int, PileRun], seed: int
+) -> None:
     r = runs[seed]
     assert r.failures == []
     assert r.done, f"end condition not reached in {MAX_CYCLES} cycles, sensed h, a = {r.sensed}"
     assert END.holds(*r.sensed, GOAL_M)
-    assert r.coverage[-1] > 0.9           # the scan that ended it saw (almost) all the region
+    assert r.coverage[-1] > 0.9  # the scan that ended it saw (almost) all the region
     assert r.world is not None
     t = r.world.terrain
     truth = t.stats_in_region(REGION)
@@ -152,8 +161,9 @@ def test_loop_clears_a_sector_to_the_regular_end_condition(runs: dict[int, PileR
 
 
 @pytest.mark.parametrize("seed", SEEDS)
-def test_every_load_goes_into_the_truck_and_soil_is_conserved(runs: dict[int, PileRun],
-                                                              seed: int) -> None:
+def test_every_load_goes_into_the_truck_and_soil_is_conserved(
+    runs: dict[int, PileRun], seed: int
+) -> None:
     r = runs[seed]
     assert r.world is not None
     assert r.dump_targets and all(tg == "truck:t1" for tg in r.dump_targets)
@@ -169,18 +179,20 @@ def test_every_load_goes_into_the_truck_and_soil_is_conserved(runs: dict[int, Pi
 
 
 def test_mean_fill_of_full_bucket_digs_is_within_15_percent_of_heaped(
-        runs: dict[int, PileRun]) -> None:
+    runs: dict[int, PileRun],
+) -> None:
     fills = np.concatenate([r.fills_m3 for r in runs.values()])
     predicted = np.concatenate([r.predicted_m3 for r in runs.values()])
-    full = predicted >= 0.95 * HEAPED        # the planner found a bucketful on the attack line
+    full = predicted >= 0.95 * HEAPED  # the planner found a bucketful on the attack line
     assert full.sum() >= 10
     assert abs(fills[full].mean() / HEAPED - 1.0) <= 0.15
-    assert fills.max() <= HEAPED + 1e-9                             # never overloaded
+    assert fills.max() <= HEAPED + 1e-9  # never overloaded
     # and over every cycle (the clean-up passes too) the prediction is what the sim cuts
     assert fills.sum() / predicted.sum() == pytest.approx(1.0, abs=0.15)
 
 
 # -- the other dump modes, roll/pitch, waiting for a truck ------------------------------------
+
 
 def one_dig(w: World, m: SimMachine) -> None:
     w.advance(0.1)
@@ -204,11 +216,16 @@ def test_fixed_and_floating_dumps_land_where_asked(mode: DumpMode) -> None:
     obs = m.observe()
     load = m.bucket_m3
     if mode is DumpMode.FIXED:
-        target = dump_target(DumpSpec(mode, point_base_m=(-1.0, 6.5, 2.0)), obs.base, MODEL,
-                             points_map=obs.cloud)
+        target = dump_target(
+            DumpSpec(mode, point_base_m=(-1.0, 6.5, 2.0)), obs.base, MODEL, points_map=obs.cloud
+        )
     else:
-        target = dump_target(DumpSpec(mode, points_map_m=((30.0, 30.0, 2.0), (-1.5, 6.5, 2.0))),
-                             obs.base, MODEL, points_map=obs.cloud)
+        target = dump_target(
+            DumpSpec(mode, points_map_m=((30.0, 30.0, 2.0), (-1.5, 6.5, 2.0))),
+            obs.base,
+            MODEL,
+            points_map=obs.cloud,
+        )
     assert target is not None
     dump_with(w, m, target)
     event = m.last_dump
@@ -224,7 +241,7 @@ def test_truck_mode_waits_while_no_truck_is_spotted_then_loads_it() -> None:
     truck.depart()
     obs = m.observe()
     assert dump_target(DumpMode.TRUCK, obs.base, MODEL, truck=None) is None  # nothing spotted
-    w.advance(2.0)                                                     # waiting, bucket full
+    w.advance(2.0)  # waiting, bucket full
     assert m.bucket_m3 > 0.0
     truck.set_pose(Pose2D(2.7, -7.0, 0.0))
     obs = m.observe()
@@ -246,19 +263,25 @@ def test_cut_is_level_in_the_map_on_a_tilted_base() -> None:
     w.advance(0.1)
     obs = m.observe()
     assert abs(obs.base.pitch_rad) > math.radians(2.0) and abs(obs.base.roll_rad) > 0.01
-    d = dig_parameters(obs.cloud, REGION, obs.base, MODEL,  # type: ignore[arg-type]
-                       target_height_m=0.6)
+    d = dig_parameters(
+        obs.cloud,
+        REGION,
+        obs.base,
+        MODEL,  # type: ignore[arg-type]
+        target_height_m=0.6,
+    )
     assert d.tilt_rad == 0.0
     status, reason, _ = run_to_end(w, m, dig_trajectory(MODEL, d, obs.base, obs.joints))
     assert status is HandleStatus.SUCCEEDED, reason
     p1, p2 = d.knots_sz(MODEL.bucket_m)[1:3]
     s = np.linspace(p2[0] + 0.2, p1[0] - 0.2, 8)
-    line = np.stack([s * math.cos(d.swing_rad), s * math.sin(d.swing_rad),
-                     np.full_like(s, p1[1])], axis=1)
+    line = np.stack(
+        [s * math.cos(d.swing_rad), s * math.sin(d.swing_rad), np.full_like(s, p1[1])], axis=1
+    )
     want = level_to_map(obs.base, line)
-    assert np.ptp(want[:, 2]) < 1e-9                    # planned level in the map
+    assert np.ptp(want[:, 2]) < 1e-9  # planned level in the map
     got = t.height_at(want[:, :2])
-    assert np.abs(got - want[:, 2]).max() < 0.03        # and cut level, where planned
+    assert np.abs(got - want[:, 2]).max() < 0.03  # and cut level, where planned
     # without the compensation the same plan would have cut a slope, 0.2 m off at 5 m
     uncompensated = level_to_map(obs.base, base_to_level(obs.base, line))
     assert np.abs(uncompensated[:, 2] - want[:, 2]).max() > 0.15

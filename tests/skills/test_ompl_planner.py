@@ -20,7 +20,7 @@ RADIUS = 4.0
 
 def wall_grid() -> OccupancyGrid:
     occ = np.zeros((120, 120), dtype=bool)
-    occ[0:80, 48:64] = True                      # a wall x 12..16 m, y 0..20 m
+    occ[0:80, 48:64] = True  # a wall x 12..16 m, y 0..20 m
     return OccupancyGrid.from_occupied(occ, footprint=FOOTPRINT)
 
 
@@ -38,7 +38,7 @@ def test_sampling_planners_find_free_paths_in_the_reeds_shepp_space(planner):
     assert path.poses[:, 1].max() > 20.0
     assert_collision_free(path.poses, grid)
     assert_turning_radius(path.poses, RADIUS)
-    assert path.length_m > 17.0 + 2 * 15.0       # at least round the wall
+    assert path.length_m > 17.0 + 2 * 15.0  # at least round the wall
 
 
 def test_the_same_seed_gives_the_same_path():
@@ -46,7 +46,7 @@ def test_the_same_seed_gives_the_same_path():
     a = ompl_plan(START, GOAL, grid, turning_radius_m=RADIUS, seed=11)
     b = ompl_plan(START, GOAL, grid, turning_radius_m=RADIUS, seed=11)
     assert np.array_equal(a.poses, b.poses)
-    assert a.expansions == b.expansions          # the same number of state checks
+    assert a.expansions == b.expansions  # the same number of state checks
 
 
 def test_forward_only_uses_dubins_curves():
@@ -59,7 +59,7 @@ def test_forward_only_uses_dubins_curves():
 
 def test_unreachable_and_occupied_goals_are_reported():
     occ = np.zeros((120, 120), dtype=bool)
-    occ[:, 60:64] = True                         # a wall across the whole site
+    occ[:, 60:64] = True  # a wall across the whole site
     grid = OccupancyGrid.from_occupied(occ, footprint=FOOTPRINT)
     with pytest.raises(PlanningError, match=r"no exact solution after \d+ state checks"):
         ompl_plan(START, GOAL, grid, turning_radius_m=RADIUS, max_checks=3000, seed=2)
@@ -83,8 +83,9 @@ def test_no_nanobind_leak_report_at_exit():
         hybrid_astar(a, b, grid, turning_radius_m=4.0)
         print("planned")
     """)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=120, check=False)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
+    )
     assert out.returncode == 0, out.stderr
     assert "planned" in out.stdout
     assert "leaked" not in out.stderr

@@ -36,7 +36,7 @@ def test_points_outside_the_zone_are_ignored():
 def test_carve_lowers_the_strip_to_the_teeth_until_the_bucket_is_full():
     mem = TerrainMemory(ZONE, margin_m=0.0)
     mem.integrate(grid_points(0.5))
-    path = np.array([[3.5, 1.0, 0.0], [0.5, 1.0, 0.0]])          # 3 m drag at 0.5 m depth
+    path = np.array([[3.5, 1.0, 0.0], [0.5, 1.0, 0.0]])  # 3 m drag at 0.5 m depth
     full = mem.carve(path, width_m=1.0)
     assert full == pytest.approx(3.0 * 1.0 * 0.5, rel=0.15)
     mem2 = TerrainMemory(ZONE, margin_m=0.0)

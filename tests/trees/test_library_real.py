@@ -38,7 +38,7 @@ def test_library_tree_ticks_on_the_simulator(name, tmp_path):
     root = load_tree(LIBRARY / f"{name}.xml", namespace="/exc1/").root
     tree = py_trees.trees.BehaviourTree(root)
     tree.setup(clock=lambda: world.time_s, context=ctx)
-    for _ in range(60):                       # six simulated seconds: it starts moving or digging
+    for _ in range(60):  # six simulated seconds: it starts moving or digging
         tick_root(tree)
         assert root.status != Status.FAILURE, py_trees.display.unicode_tree(root, show_status=True)
         world.advance(0.1)

@@ -35,10 +35,10 @@ def test_time_paused_is_not_time_running():
             clock.advance(0.1)
         return None
 
-    assert run(3.0) is None          # 3 s of work
+    assert run(3.0) is None  # 3 s of work
     switch.on = False
-    assert run(20.0) is None         # paused far longer than the 5 s limit
+    assert run(20.0) is None  # paused far longer than the 5 s limit
     switch.on = True
-    assert run(1.5) is None          # 4.5 s of work in all: still within the limit
-    failed_at = run(1.0)             # the limit is reached after 2 s more of work
+    assert run(1.5) is None  # 4.5 s of work in all: still within the limit
+    failed_at = run(1.0)  # the limit is reached after 2 s more of work
     assert failed_at is not None and abs(failed_at - 25.0) < 1e-6

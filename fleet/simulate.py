@@ -110,16 +110,18 @@ def simulate(
     mode: str = "schedule",
     out_dir: str | Path | None = None,
     policy: str | None = None,
+    full_options: Any = None,
 ) -> RunResult:
-    """Simulate the site's shift in ``mode``; writes the report to ``out_dir`` if given."""
+    """Simulate the site's shift in ``mode``; writes the report to ``out_dir`` if given.
+
+    ``full_options`` (a ``fleet.full.FullOptions``) tunes the full fidelity."""
     if mode not in MODES:
         raise DigsiteError(f"unknown fleet mode '{mode}' (valid: {', '.join(MODES)})")
-    if mode == "full":
-        raise DigsiteError(
-            "--mode full runs every excavator's behaviour tree on the simulator and needs the "
-            "mission executive's TreeLoader, which is not wired into the fleet yet; use "
-            "--mode schedule (pass cycles from distributions, trucks in SUMO or from "
-            "distributions)"
+    if mode == "full":  # every excavator's tree on the simulator, trucks in SUMO
+        from fleet.full_report import simulate_full
+
+        return simulate_full(
+            site.with_changes(policy=policy), out_dir=out_dir, options=full_options
         )
     out = Path(out_dir) if out_dir is not None else None
     t0 = time.perf_counter()

@@ -40,6 +40,15 @@ DRAG_PITCH_RAD = math.radians(-120.0)
 CURLED_PITCH_RAD = -math.pi
 MAX_TILT_RAD = math.radians(30.0)
 MAX_CUT_DEPTH_BUCKETS = 0.6  # teeth at most this many bucket lengths below the surface
+# ... in a pile (``contain_bucket`` false): a face above the ground is dug through its height,
+# as loaders do; at 0.6 a 2 m stockpile gave the Cat 365C L 0.41 of a bucket a pass, at 1.0
+# 0.62 (default site's pile, first 900 s). A trench keeps 0.6: deeper cuts there left ridges on
+# the floor (paper trench: one region of five missed the regular end condition).
+PILE_CUT_DEPTH_BUCKETS = 1.0
+# Last resort when no dig keeps to that: material left against a wall the drag runs into (the
+# near end wall of a trench dug backwards, where the curl must pass through the wall) is taken
+# with a cut this deep, which cuts into the wall too.
+DEEP_CUT_BUCKETS = 1.0
 
 
 # -- frames --------------------------------------------------------------------------------------
@@ -269,6 +278,7 @@ class DigParams:
     clear_z_b: float = math.nan  # teeth above this near the attack point are clear of soil
     travel_z_b: float = -math.inf  # ... and above this, clear of the whole region
     candidates: int = 0  # how many parameter sets the search scored
+    note: str = ""  # why this dig departs from the usual limits ("" when it does not)
 
     @property
     def swing_rad(self) -> float:
@@ -494,9 +504,10 @@ def dig_parameters(
 
     The teeth never go below ``target_height_m - floor_tolerance_m`` (the tolerance lets the
     average fall strictly below the goal, as the end conditions require), never deeper than
-    ``max_cut_depth_m`` (default 0.6 bucket lengths) below the estimated surface, and the
-    drag ends no closer than ``near_margin_m`` inside the region's near edge. ``penetration_scale``
-    below 1 shrinks the depths (a shallower retry after a stall). With ``contain_bucket`` the
+    ``max_cut_depth_m`` (default 0.6 bucket lengths; 1.0 without ``contain_bucket``, and 1.0 as
+    a last resort when nothing else can be dug: see ``DigParams.note``) below the estimated
+    surface, and the drag ends no closer than ``near_margin_m`` inside the region's near edge.
+    ``penetration_scale`` below 1 shrinks the depths (a shallower retry after a stall). With ``contain_bucket`` the
     bucket stays inside the region's sides (a trench: cutting beside it would widen it); without,
     it may pass them (a pile: the ground beside the zone is at the goal height already, and the
     zone's edge rows are only reached that way). Raises ``PlanningError`` with the reason when no
@@ -548,6 +559,35 @@ def dig_parameters(
         except PlanningError as exc:
             failure = failure or exc
     assert failure is not None
+    if max_cut_depth_m is None and contain_bucket:
+        # the depth limit, measured from the highest cell across the bucket, also counts a wall
+        # beyond the material (the end wall of a trench) that the drag or the curl runs into
+        deep = DEEP_CUT_BUCKETS * model.bucket_m
+        ap = attack_point(pts, region, base, offset_m=offset_m, state=state)
+        try:
+            d = _dig_parameters(
+                pts,
+                region,
+                base,
+                model,
+                ap,
+                target_height_m,
+                penetration_scale,
+                floor_tolerance_m,
+                fill_target,
+                fill_tolerance,
+                resolution_m,
+                near_margin_m,
+                deep,
+                contain_bucket,
+            )
+        except PlanningError:
+            raise failure from None
+        return replace(
+            d,
+            note=f"{failure}; dug with the cut depth raised to {deep * penetration_scale:.2f} m "
+            f"(material against a wall the drag runs into)",
+        )
     raise failure
 
 
@@ -567,6 +607,8 @@ def _dig_parameters(
     max_cut_depth_m: float | None,
     contain_bucket: bool,
 ) -> DigParams:
+    if max_cut_depth_m is None and not contain_bucket:
+        max_cut_depth_m = PILE_CUT_DEPTH_BUCKETS * model.bucket_m
     limits = _dig_limits(
         region,
         base,

@@ -176,6 +176,10 @@ class FindAttackPoint(ContextLeaf):
         except DigsiteError as exc:
             return self.fail(f"{sid}: {exc}")
         self.ctx.current_subtask = sid
+        if params.note:
+            note = f"{sid}: {params.note}"
+            if note not in self.ctx.records.notes:
+                self.ctx.records.notes.append(note)
         from executive.context import CycleRecord
 
         self.ctx.cycle = CycleRecord(sid, obs.time_s, predicted_m3=params.predicted_volume_m3)

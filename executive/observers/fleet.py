@@ -156,7 +156,8 @@ def simulate_observed(
     if mode != "schedule":
         raise DigsiteError(
             f"--record and --mavlink work with --mode schedule (got --mode {mode}); "
-            "the full fidelity is not wired into the fleet yet"
+            "recording and telemetry of the full fidelity (trees on the simulator) are not "
+            "built yet"
         )
     out = Path(out_dir) if out_dir is not None else None
     t0 = time.perf_counter()

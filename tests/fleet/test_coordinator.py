@@ -301,9 +301,10 @@ def test_full_fidelity_hooks_spotted_bed_and_ticks(sites: dict[str, Site]) -> No
     ]
 
 
-def test_full_mode_is_the_one_honest_gap(sites: dict[str, Site]) -> None:
-    with pytest.raises(DigsiteError, match="needs the mission executive's TreeLoader"):
-        simulate(sites["fixed"], mode="full")
+def test_an_unknown_fidelity_is_a_clear_error(sites: dict[str, Site]) -> None:
+    # (mode="full" runs the trees: tests/fleet/test_full.py::test_same_seed_same_kpis)
+    with pytest.raises(DigsiteError, match=r"unknown fleet mode 'fast'.*schedule"):
+        simulate(sites["fixed"], mode="fast")
 
 
 def test_truck_poses_for_telemetry(sites: dict[str, Site]) -> None:

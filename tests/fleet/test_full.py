@@ -196,8 +196,11 @@ def test_report_files(ten_minutes: Any) -> None:
 
 
 def test_same_seed_same_kpis(ten_minutes: Any, tmp_path: Path) -> None:
+    from fleet.simulate import simulate
+
     site = load_site(_site_of(ten_minutes))
-    again = simulate_full(site, options=FullOptions(resolution_m=RES_M))
+    # through the fidelity switch of the API, as `digsite fleet simulate --mode full` uses it
+    again = simulate(site, mode="full", full_options=FullOptions(resolution_m=RES_M))
     assert again.kpis == ten_minutes.kpis
     assert again.schedule.passes == ten_minutes.schedule.passes
 

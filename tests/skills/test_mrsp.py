@@ -443,3 +443,44 @@ def test_floating_mode_takes_the_plan_point_in_the_map() -> None:
         dump_target(DumpMode.FLOATING, base, MODEL, plan_point_map=(40.0, 0.0, 4.0))
     with pytest.raises(PlanningError, match="plan_point_map"):
         dump_target(DumpMode.FLOATING, base, MODEL)
+
+
+def test_material_against_a_trench_end_wall_is_dug_with_a_deeper_cut_and_a_note() -> None:
+    """The last region of a trench dug backwards, as the default site's run left it (points
+    recorded from that run, ``data/trench_end_wall.npz``): a wedge up to 0.37 m thick against
+    the end wall nearest the base. Every drag toward the base runs into the wall, so no dig
+    keeps the usual depth limit; the MRSP then allows a cut one bucket length deep (it cuts into
+    the wall) and says so."""
+    from pathlib import Path
+
+    model = get_machine("xcmg-xe490dk")
+    data = np.load(Path(__file__).parent / "data" / "trench_end_wall.npz")
+    pts, base = data["points_map"], BasePose(*(float(v) for v in data["base"]), stamp_s=0.0)
+    trench = ((-80.0, 59.25), (-70.0, 59.25), (-70.0, 60.75), (-80.0, 60.75))
+    region = LocalRegion.build(
+        RegionShape.RECTANGLE, 0.0, 1.5, 6.5, 8.5, Pose2D(-63.5, 60.0, -math.pi), trench
+    )
+    state = region_state(pts, region)
+    assert state.highest_m > -2.0 + 0.3  # the wedge: the end condition does not hold
+    with pytest.raises(PlanningError, match="depth limits"):
+        dig_parameters(
+            pts,
+            region,
+            base,
+            model,
+            target_height_m=-2.0,
+            max_cut_depth_m=MAX_CUT_DEPTH_BUCKETS * model.bucket_m,
+        )
+    d = dig_parameters(pts, region, base, model, target_height_m=-2.0)
+    assert "cut depth raised to 1.80 m" in d.note and "wall" in d.note
+    # the teeth pass under the highest point near the trench floor, never below the floor
+    path = d.teeth_path_level(model.bucket_m)
+    peak = map_to_level(base, np.array([[*state.highest_xy_map, state.highest_m]]))[0]
+    under = np.abs(np.hypot(path[:, 0], path[:, 1]) - math.hypot(peak[0], peak[1])) < 0.1
+    assert under.any() and path[under, 2].min() <= peak[2] - 0.3
+    assert path[:, 2].min() >= d.floor_z_b - 1e-6
+    # the usual digs carry no note
+    plain = dig_parameters(
+        sample(cone, np.random.default_rng(4)), sector(), ORIGIN, MODEL, target_height_m=0.0
+    )
+    assert plain.note == ""

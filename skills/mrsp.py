@@ -504,14 +504,14 @@ def dig_parameters(
 
     The teeth never go below ``target_height_m - floor_tolerance_m`` (the tolerance lets the
     average fall strictly below the goal, as the end conditions require), never deeper than
-    ``max_cut_depth_m`` (default 0.6 bucket lengths; 1.0 without ``contain_bucket``, and 1.0 as
-    a last resort when nothing else can be dug: see ``DigParams.note``) below the estimated
-    surface, and the drag ends no closer than ``near_margin_m`` inside the region's near edge.
-    ``penetration_scale`` below 1 shrinks the depths (a shallower retry after a stall). With
-    ``contain_bucket`` the bucket stays inside the region's sides (a trench: cutting beside it would widen it); without,
-    it may pass them (a pile: the ground beside the zone is at the goal height already, and the
-    zone's edge rows are only reached that way). Raises ``PlanningError`` with the reason when no
-    reachable dig removes any soil.
+    ``max_cut_depth_m`` below the estimated surface (default 0.6 bucket lengths; 1.0 without
+    ``contain_bucket``, and 1.0 as a last resort when nothing else can be dug: see
+    ``DigParams.note``), and the drag ends no closer than ``near_margin_m`` inside the region's
+    near edge. ``penetration_scale`` below 1 shrinks the depths (a shallower retry after a
+    stall). With ``contain_bucket`` the bucket stays inside the region's sides (a trench: cutting
+    beside it would widen it); without, it may pass them (a pile: the ground beside the zone is
+    at the goal height already, and the zone's edge rows are only reached that way). Raises
+    ``PlanningError`` with the reason when no reachable dig removes any soil.
     """
     if not 0.0 < penetration_scale <= 1.0:
         raise PlanningError(f"penetration_scale must be in (0, 1], got {penetration_scale}")

@@ -516,13 +516,14 @@ def dig_parameters(
     if not 0.0 < penetration_scale <= 1.0:
         raise PlanningError(f"penetration_scale must be in (0, 1], got {penetration_scale}")
     pts, _ = finite_points(points_map)
-    if attack is not None:
+
+    def plan(ap: AttackPoint, depth_m: float | None) -> DigParams:
         return _dig_parameters(
             pts,
             region,
             base,
             model,
-            attack,
+            ap,
             target_height_m,
             penetration_scale,
             floor_tolerance_m,
@@ -530,32 +531,19 @@ def dig_parameters(
             fill_tolerance,
             resolution_m,
             near_margin_m,
-            max_cut_depth_m,
+            depth_m,
             contain_bucket,
         )
+
+    if attack is not None:
+        return plan(attack, max_cut_depth_m)
     # The offset ahead of the highest point can land beyond a wall (the near wall of a deep
     # cut): no bite from there stays within the cut depth, while one from the wall's top does.
     state = region_state(pts, region)
     failure: PlanningError | None = None
     for off in dict.fromkeys((offset_m, offset_m / 2.0, 0.0)):
-        ap = attack_point(pts, region, base, offset_m=off, state=state)
         try:
-            return _dig_parameters(
-                pts,
-                region,
-                base,
-                model,
-                ap,
-                target_height_m,
-                penetration_scale,
-                floor_tolerance_m,
-                fill_target,
-                fill_tolerance,
-                resolution_m,
-                near_margin_m,
-                max_cut_depth_m,
-                contain_bucket,
-            )
+            return plan(attack_point(pts, region, base, offset_m=off, state=state), max_cut_depth_m)
         except PlanningError as exc:
             failure = failure or exc
     assert failure is not None
@@ -563,24 +551,8 @@ def dig_parameters(
         # the depth limit, measured from the highest cell across the bucket, also counts a wall
         # beyond the material (the end wall of a trench) that the drag or the curl runs into
         deep = DEEP_CUT_BUCKETS * model.bucket_m
-        ap = attack_point(pts, region, base, offset_m=offset_m, state=state)
         try:
-            d = _dig_parameters(
-                pts,
-                region,
-                base,
-                model,
-                ap,
-                target_height_m,
-                penetration_scale,
-                floor_tolerance_m,
-                fill_target,
-                fill_tolerance,
-                resolution_m,
-                near_margin_m,
-                deep,
-                contain_bucket,
-            )
+            d = plan(attack_point(pts, region, base, offset_m=offset_m, state=state), deep)
         except PlanningError:
             raise failure from None
         return replace(

@@ -657,20 +657,36 @@ def _fitting_offsets(
     def fits(o: float) -> bool:
         return _bucket_fits(_inside_radius(_shifted(ap, o, base), base, room), base, model, room)
 
+    # lazily, nearest first: each test is a few region lookups, and the grid has 41 lines
     grid = sorted((k * 0.05 * w for k in range(-20, 21)), key=abs)
-    ok = [o for o in grid if fits(o)]
-    if not ok:
+    known: dict[float, bool] = {}
+
+    def fits_on_grid(o: float) -> bool:
+        if o not in known:
+            known[o] = fits(o)
+        return known[o]
+
+    def preferred() -> list[float]:
+        on_grid = [next((g for g in grid if abs(s * w - g) < 1e-9), None) for s in LATERAL_SHIFTS]
+        return [
+            s * w
+            for s, g in zip(LATERAL_SHIFTS, on_grid, strict=True)
+            if g is not None and fits_on_grid(g)
+        ]
+
+    nearest = next((o for o in grid if fits_on_grid(o)), None)
+    if nearest is None:
         return []
-    preferred = [s * w for s in LATERAL_SHIFTS if any(abs(s * w - f) < 1e-9 for f in ok)]
-    if preferred and preferred[0] == 0.0:
-        return preferred
+    if nearest == 0.0:
+        return preferred()
     # the line nearest the highest point's that still fits (bisect to 1 cm): in a trench about
     # as wide as the bucket this is the pass that reaches the strip left along one wall
-    inner, outer = ok[0], 0.0
+    pref = preferred()
+    inner, outer = nearest, 0.0
     while abs(inner - outer) > 0.01:
         mid = 0.5 * (inner + outer)
         inner, outer = (mid, outer) if fits(mid) else (inner, mid)
-    return [inner, *preferred]
+    return [inner, *pref]
 
 
 def _inside_radius(ap: AttackPoint, base: BasePose, region: LocalRegion) -> AttackPoint:

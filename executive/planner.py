@@ -318,10 +318,11 @@ def _column_subtasks(
             )
         )
     subs: list[Subtask] = []
+    dump = _dump_for(task, pose)  # one route point: one dump
     for layer, height in enumerate(layers, start=1):
         for region in regions:
             sid = f"rp{rp_index}/s{len(subs)}"
-            subs.append(Subtask(sid, region, height, layer, _dump_for(task, pose), task.end))
+            subs.append(Subtask(sid, region, height, layer, dump, task.end))
     return subs
 
 

@@ -160,5 +160,5 @@ def annulus_sector(
 def as_points(seq: Sequence[Sequence[float]] | NDArray[np.float64]) -> tuple[Point, ...]:
     """A hashable, JSON-friendly tuple of (x, y) floats."""
     if isinstance(seq, np.ndarray):
-        return tuple((x, y) for x, y in seq[:, :2].tolist())
+        return tuple(map(tuple, seq[:, :2].tolist()))
     return tuple((float(p[0]), float(p[1])) for p in seq)

@@ -105,11 +105,12 @@ class BaseDrive:
         self.z = z0
         self.pitch = -math.atan(bx)
         self.roll = math.asin(max(-1.0, min(1.0, by / norm)))
-        self.rot = _rotation(self.roll, self.pitch, self.yaw)
+        self.rot = rotation_rows(self.roll, self.pitch, self.yaw)
 
 
-def _rotation(roll: float, pitch: float, yaw: float) -> tuple[float, ...]:
-    """Row-major Rz(yaw) Ry(pitch) Rx(roll)."""
+def rotation_rows(roll: float, pitch: float, yaw: float) -> tuple[float, ...]:
+    """Row-major Rz(yaw) Ry(pitch) Rx(roll) (REP-103: positive pitch turns x towards -z), as
+    nine floats: the base's 100 Hz step reads it element by element, faster than an array."""
     cr, sr, cp, sp, cy, sy = (
         math.cos(roll),
         math.sin(roll),

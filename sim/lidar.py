@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from executive.errors import SimulationError
+from sim.base import rotation_rows
 from skills.machine import PointCloud
 
 if TYPE_CHECKING:
@@ -151,22 +152,8 @@ def _paste_truck(h: FloatArray, truck: TruckSurface, x: FloatArray, y: FloatArra
 
 
 def sensor_rotation(roll: float, pitch: float, yaw: float) -> FloatArray:
-    """Rz(yaw) Ry(pitch) Rx(roll) (REP-103: positive pitch turns x towards -z)."""
-    cr, sr, cp, sp, cy, sy = (
-        math.cos(roll),
-        math.sin(roll),
-        math.cos(pitch),
-        math.sin(pitch),
-        math.cos(yaw),
-        math.sin(yaw),
-    )
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
+    """Rz(yaw) Ry(pitch) Rx(roll) as a 3 x 3 array (``sim.base.rotation_rows``)."""
+    return np.array(rotation_rows(roll, pitch, yaw)).reshape(3, 3)
 
 
 def scan(

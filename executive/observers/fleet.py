@@ -326,19 +326,9 @@ class FleetTelemetry:
         self._speed = VelocityEstimator()
 
     def on_start(self, run: FleetRun) -> None:
-        from fleet.mavlink import MavlinkBridge, vehicle_ids
-
         self._run = run
         names = [e.id for e in run.site.excavators] + [t.id for t in run.site.trucks]
-        o = self.options
-        self.bridge = MavlinkBridge(
-            o.url,
-            vehicles=vehicle_ids(names),
-            site_origin=o.origin,
-            gcs_system_id=o.gcs_system_id,
-            signing_key=o.signing_key,
-            on_command=self._command,
-        )
+        self.bridge = self.options.open_bridge(names, self._command)
         self.on_tick(run, run.now_s)
 
     def on_tick(self, run: FleetRun, t_s: float) -> None:

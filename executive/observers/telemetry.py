@@ -30,6 +30,19 @@ class MavlinkOptions:
     gcs_system_id: int = 255
     signing_key: bytes | None = None
 
+    def open_bridge(self, names: list[str], on_command: Any) -> Any:
+        """A ``fleet.mavlink.MavlinkBridge`` with a MAVLink system per vehicle name."""
+        from fleet.mavlink import MavlinkBridge, vehicle_ids
+
+        return MavlinkBridge(
+            self.url,
+            vehicles=vehicle_ids(names),
+            site_origin=self.origin,
+            gcs_system_id=self.gcs_system_id,
+            signing_key=self.signing_key,
+            on_command=on_command,
+        )
+
 
 class MavlinkObserver:
     """Telemetry out and ground-station commands in for one ``digsite run`` session."""
@@ -44,19 +57,10 @@ class MavlinkObserver:
 
     def on_start(self, session: Any) -> None:
         from executive.trucks import POOL
-        from fleet.mavlink import MavlinkBridge, vehicle_ids
 
         self._session = session
         names = [session.context.id, *(POOL if session.shuttle is not None else ())]
-        o = self.options
-        self.bridge = MavlinkBridge(
-            o.url,
-            vehicles=vehicle_ids(names),
-            site_origin=o.origin,
-            gcs_system_id=o.gcs_system_id,
-            signing_key=o.signing_key,
-            on_command=self._command,
-        )
+        self.bridge = self.options.open_bridge(names, self._command)
         self.on_tick(session, float(session.world.time_s))
 
     def on_tick(self, session: Any, t_s: float) -> None:

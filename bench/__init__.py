@@ -19,6 +19,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from base.errors import InputError
+
 Bench = Callable[["Ctx"], dict[str, Any]]
 REGISTRY: dict[str, Bench] = {}
 
@@ -78,8 +80,6 @@ def discover() -> None:
 
 
 def run_benchmarks(names: list[str], *, as_json: bool, list_only: bool, quick: bool) -> int:
-    from executive.errors import InputError
-
     discover()
     if list_only:
         print("\n".join(sorted(REGISTRY)))

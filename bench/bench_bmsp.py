@@ -14,7 +14,9 @@ from typing import Any
 
 import numpy as np
 
+from base.geometry import Pose2D
 from bench import Ctx, benchmark
+from skills.catalogue import get_machine
 
 SITE_M = 100.0
 RESOLUTION_M = 0.25
@@ -41,8 +43,6 @@ def pile_heights(
 @cache
 def site() -> tuple[Any, Any, Any, Any]:
     """(grid, start, goal, turning radius) of the benchmark problem, built once."""
-    from skills.catalogue import get_machine
-    from skills.geometry import Pose2D
     from skills.occupancy import OccupancyGrid
 
     rng = np.random.default_rng(20240611)

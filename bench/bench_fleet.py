@@ -16,12 +16,15 @@ from pathlib import Path
 from typing import Any
 
 from bench import Ctx, benchmark
+from fleet.simulate import run_shift, schedule_loaders, simulate
+from fleet.site import HaulModel
+from fleet.site_parse import load_site
+from fleet.sumo import SumoTravel
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def _site(name: str, haul: str | None = None, hours: float | None = None):  # type: ignore[no-untyped-def]
-    from fleet.site import HaulModel, load_site
 
     site = load_site(EXAMPLES / name)
     return site.with_changes(
@@ -30,8 +33,6 @@ def _site(name: str, haul: str | None = None, hours: float | None = None):  # ty
 
 
 def _shift(site: Any) -> tuple[float, Any]:
-    from fleet.simulate import simulate
-
     t0 = time.perf_counter()
     r = simulate(site)
     return time.perf_counter() - t0, r
@@ -69,8 +70,6 @@ def _figures(site: Any, repeats: int) -> dict[str, Any]:
 
 @benchmark("fleet_schedule")
 def fleet_schedule(ctx: Ctx) -> dict[str, Any]:
-    from fleet.simulate import simulate
-
     site = _site("site_four_loaders.yaml", "distribution", 1.0 if ctx.quick else None)
     out = _figures(site, ctx.repeats(5, 1))
     with tempfile.TemporaryDirectory() as tmp:  # once more, writing every report file
@@ -92,8 +91,6 @@ def fleet_schedule_sumo(ctx: Ctx) -> dict[str, Any]:
 @benchmark("fleet_sumo")
 def fleet_sumo(ctx: Ctx) -> dict[str, Any]:
     """SUMO stepping through the coordinator: the default site, six trucks, one hour."""
-    from fleet.simulate import run_shift, schedule_loaders
-    from fleet.sumo import SumoTravel
 
     site = _site("site_default.yaml", "sumo", 0.25 if ctx.quick else None)
     walls = []

@@ -19,14 +19,14 @@ from pathlib import Path
 from typing import Any
 
 from bench import Ctx, benchmark
+from fleet.full import FullRun
+from fleet.full_report import simulate_full
+from fleet.site_parse import load_site
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def _once(hours: float, tmp: Path) -> dict[str, Any]:
-    from fleet.full import FullRun
-    from fleet.site import load_site
-
     site = load_site(EXAMPLES / "site_default.yaml").with_changes(shift_s=hours * 3600.0)
     t0 = time.perf_counter()
     run = FullRun(site, tmp)
@@ -61,9 +61,6 @@ def fleet_full(ctx: Ctx) -> dict[str, Any]:
     median = statistics.median(walls)
     mid = sorted(runs, key=lambda r: r["wall_s"])[len(runs) // 2]
     with tempfile.TemporaryDirectory(prefix="bench-full-") as tmp:  # the report files, once
-        from fleet.full_report import simulate_full
-        from fleet.site import load_site
-
         site = load_site(EXAMPLES / "site_default.yaml").with_changes(shift_s=360.0)
         t0 = time.perf_counter()
         r = simulate_full(site, out_dir=Path(tmp))

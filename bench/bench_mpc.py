@@ -13,15 +13,16 @@ from typing import Any
 
 import numpy as np
 
+from base.geometry import Pose2D
 from bench import Ctx, benchmark
+from sim.terrain import Terrain
+from sim.world import World
+from skills.catalogue import get_machine
+from skills.machine import HandleStatus
+from skills.mpc import MPCTracker
 
 
 def _tracked_solve_times(model: Any, path: Any, start: Any) -> list[float]:
-    from sim.terrain import Terrain
-    from sim.world import World
-    from skills.machine import HandleStatus
-    from skills.mpc import MPCTracker
-
     made: list[MPCTracker] = []
 
     def factory(m: Any) -> MPCTracker:
@@ -39,8 +40,6 @@ def _tracked_solve_times(model: Any, path: Any, start: Any) -> list[float]:
 @benchmark("mpc")
 def bench_mpc(ctx: Ctx) -> dict[str, Any]:
     from skills.bmsp import plan_base_move
-    from skills.catalogue import get_machine
-    from skills.geometry import Pose2D
     from skills.occupancy import OccupancyGrid
 
     model = get_machine("cat-320")

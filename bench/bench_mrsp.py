@@ -11,17 +11,18 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from base.geometry import Pose2D, rectangle
+from base.regions import LocalRegion, RegionShape
 from bench import Ctx, benchmark
+from sim.terrain import Terrain
+from skills.catalogue import get_machine
+from skills.machine import BasePose
+from skills.mrsp import attack_point, dig_parameters, region_state
+from skills.primitives import dig_trajectory
 
 
 def _scene(n_points: int, seed: int = 0, cut_strip: bool = False) -> tuple[Any, ...]:
     import numpy as np
-
-    from sim.terrain import Terrain
-    from skills.catalogue import get_machine
-    from skills.geometry import Pose2D, rectangle
-    from skills.machine import BasePose
-    from skills.regions import LocalRegion, RegionShape
 
     rng = np.random.default_rng(seed)
     t = Terrain.flat(-2.0, -8.0, 14.0, 16.0, 0.1)
@@ -47,9 +48,6 @@ def _scene(n_points: int, seed: int = 0, cut_strip: bool = False) -> tuple[Any, 
 
 @benchmark("mrsp")
 def mrsp_plan(ctx: Ctx) -> dict[str, Any]:
-    from skills.mrsp import attack_point, dig_parameters, region_state
-    from skills.primitives import dig_trajectory
-
     pts, region, base, model = _scene(100_000)
 
     def plan() -> Any:

@@ -6,16 +6,15 @@ from pathlib import Path
 from typing import Any
 
 from bench import Ctx, benchmark
+from executive.kinds import load_task
+from executive.planner import plan_task
+from skills.catalogue import get_machine
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 @benchmark("plan")
 def plan_large_pile(ctx: Ctx) -> dict[str, Any]:
-    from executive.planner import plan_task
-    from executive.tasks import load_task
-    from skills.catalogue import get_machine
-
     task = load_task(EXAMPLES / "paper_large_pile.yaml")
     model = get_machine(task.machine)
     cold = Ctx.time(lambda: plan_task(task, get_machine(task.machine)), ctx.repeats(5, 2), warmup=0)

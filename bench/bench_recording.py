@@ -18,7 +18,12 @@ from typing import Any
 
 import numpy as np
 
+from app.observers.recording import RecordingObserver
+from app.recording import Recorder, read_summary
+from base.geometry import Pose2D
 from bench import Ctx, benchmark
+from executive import session
+from skills.machine import BasePose, JointState, JointTrajectory, Observation, PointCloud
 
 
 def _surface(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -59,10 +64,6 @@ def _scene(rng: np.random.Generator) -> dict[str, Any]:
 def write_run(
     path: Path, sim_s: float, scene: dict[str, Any], *, clouds: bool = True, terrain: bool = True
 ) -> Any:
-    from executive.recording import Recorder
-    from skills.geometry import Pose2D
-    from skills.machine import BasePose, JointState, JointTrajectory, Observation, PointCloud
-
     t_traj, q, qd = scene["traj"]
     traj = JointTrajectory(t_traj, q, qd, phases=(("dig", 0, 2000),), label="cycle")
     with Recorder(path, cloud_period_s=1.0) as rec:
@@ -140,9 +141,6 @@ def recording_run(ctx: Ctx) -> dict[str, Any]:
     """A real ``digsite run --record`` of the paper's pile (a 2 x 2 x 0.3 m pile with
     ``--quick``): messages per simulated second, MCAP size per simulated hour, and the wall time
     the recording adds over the same run without it (which must end with the same terrain)."""
-    from executive import session
-    from executive.observers.recording import RecordingObserver
-    from executive.recording import read_summary
 
     with tempfile.TemporaryDirectory(prefix="digsite-bench-rec-") as tmp:
         tiny = Path(tmp) / "tiny.yaml"

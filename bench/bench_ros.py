@@ -24,14 +24,18 @@ from typing import Any
 
 import numpy as np
 
+from app.ros import conversions as cv
+from app.ros.machine import RosMachine
+from app.ros.qos import QosKind
+from app.ros.runtime import RosRuntime, publisher, subscription
 from bench import Ctx, benchmark
+from skills.catalogue import get_machine
+from skills.machine import BasePose, JointState, JointTrajectory
 
 TRAJ_SAMPLES = 2001
 
 
 def _trajectory(q0: np.ndarray) -> Any:
-    from skills.machine import JointTrajectory
-
     t = np.linspace(0.0, 20.0, TRAJ_SAMPLES)
     pos = q0 + 0.1 * np.sin(t)[:, None]
     return JointTrajectory(t, pos, np.gradient(pos, t, axis=0), label="reflex")
@@ -39,9 +43,6 @@ def _trajectory(q0: np.ndarray) -> Any:
 
 def reflex(domain: int) -> None:
     """The child: a RosMachine that answers every new scan with a trajectory (until killed)."""
-    from executive.ros.machine import RosMachine
-    from executive.ros.runtime import RosRuntime
-    from skills.catalogue import get_machine
 
     with RosRuntime("reflex", domain_id=domain, localhost_only=True) as ros:
         machine = RosMachine(
@@ -62,10 +63,6 @@ class _Rig:
     """The parent's publishers and the trajectory subscriber, on one RosRuntime."""
 
     def __init__(self, ros: Any) -> None:
-        from executive.ros import conversions as cv
-        from executive.ros.qos import QosKind
-        from executive.ros.runtime import publisher, subscription
-
         self.cv = cv
         self.pubs = {
             rel: publisher(ros.node, f"/bench/{rel}", typ, QosKind.SENSOR)
@@ -93,8 +90,6 @@ class _Rig:
             self.got.set()
 
     def state(self, t: float) -> None:
-        from skills.machine import BasePose, JointState
-
         cv = self.cv
         self.pubs["pose"].publish(
             cv.to_ros("geometry_msgs/msg/PoseStamped", cv.pose_msg(BasePose(0, 0, 0, 0, 0, 0, t)))
@@ -142,8 +137,6 @@ def _measure(rig: _Rig, n_points: int, repeats: int) -> dict[str, float]:
 
 
 def _conversion_costs(ctx: Ctx) -> dict[str, float]:
-    from executive.ros import conversions as cv
-
     pts = np.random.default_rng(1).normal(size=(20_000, 3)).astype(np.float32)
     cloud = cv.to_ros("sensor_msgs/msg/PointCloud2", cv.point_cloud_msg(pts, 1.0))
     traj = _trajectory(np.zeros(4))
@@ -165,8 +158,6 @@ def _conversion_costs(ctx: Ctx) -> dict[str, float]:
 
 @benchmark("ros")
 def ros_round_trip(ctx: Ctx) -> dict[str, Any]:
-    from executive.ros.runtime import RosRuntime
-
     domain = 1 + secrets.randbelow(101)  # not seeded: concurrent runs must not share a domain
     env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     child = subprocess.Popen(

@@ -11,7 +11,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+from app.commands.plan import make_plan
 from bench import Ctx, benchmark
+from executive.compiler import compile_plan
+from executive.runner import tick_root
+from trees.clock import ManualClock
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -23,7 +27,7 @@ def _run(task: Path) -> dict[str, Any]:
             [
                 sys.executable,
                 "-m",
-                "executive.cli",
+                "app.cli",
                 "run",
                 str(task),
                 "--out",
@@ -77,10 +81,7 @@ def tick(ctx: Ctx) -> dict[str, Any]:
     import py_trees
 
     sys.path.insert(0, str(ROOT))
-    from executive.commands.plan import make_plan
-    from executive.compiler import compile_plan
     from tests.trees.helpers import DryWorld, dry_registry
-    from trees.clock import ManualClock
 
     plan = make_plan(str(ROOT / "examples/paper_large_pile.yaml"), None, [])
     world = DryWorld(
@@ -92,7 +93,6 @@ def tick(ctx: Ctx) -> dict[str, Any]:
     tree.setup(clock=clock, context=None)
     nodes = sum(1 for _ in root.iterate())
     ticks = ctx.repeats(3000, 300)
-    from executive.runner import tick_root
 
     samples = []
     for _ in range(ticks):

@@ -14,13 +14,15 @@ from typing import Any
 
 import numpy as np
 
+from base.geometry import Pose2D, rectangle
 from bench import Ctx, benchmark
+from sim.lidar import LidarConfig, SurfaceSampler, scan, sensor_rotation
+from sim.scripted import cycle_trajectory, demo_world
+from sim.terrain import Terrain
+from sim.truck import SimTruck, TruckSpec
 
 
 def _site(size_m: float = 40.0) -> Any:
-    from sim.terrain import Terrain
-    from skills.geometry import rectangle
-
     t = Terrain.flat(-size_m / 2, -size_m / 2, size_m, size_m)
     t.add_pile(rectangle((5.0, 0.0), 0.2, 12.0, 10.0), 1.5, side_slope_deg=35.0)
     return t
@@ -30,7 +32,6 @@ def _site(size_m: float = 40.0) -> Any:
 def terrain_ops(ctx: Ctx) -> dict[str, Any]:
     """Cut (one 100 Hz step of a drag), deposit (a 1.19 m^3 bucket) and relax (a 4 x 4 m window
     around a vertical-sided 1 m box, at most 50 iterations)."""
-    from skills.geometry import rectangle
 
     t = _site()
     fresh = t.heights.copy()
@@ -83,9 +84,6 @@ def terrain_ops(ctx: Ctx) -> dict[str, Any]:
 @benchmark("lidar")
 def lidar_scans(ctx: Ctx) -> dict[str, Any]:
     """One 20k-ray Mid-100-like scan against a 40 m site with a pile and a truck."""
-    from sim.lidar import LidarConfig, SurfaceSampler, scan, sensor_rotation
-    from sim.truck import SimTruck, TruckSpec
-    from skills.geometry import Pose2D
 
     t = _site()
     truck = SimTruck("t1", TruckSpec(), Pose2D(2.0, -8.0, 0.0), ground_fn=t.height_at_xy)
@@ -108,9 +106,6 @@ def lidar_scans(ctx: Ctx) -> dict[str, Any]:
 
 
 def _cycles(n: int, *, eager: bool, observe: bool) -> tuple[float, float]:
-    from sim.lidar import LidarConfig
-    from sim.scripted import cycle_trajectory, demo_world
-
     world, m, truck = demo_world(seed=1, lidar=LidarConfig(eager=eager))
     sim_s = 0.0
     wall = 0.0

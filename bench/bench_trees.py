@@ -11,13 +11,15 @@ from __future__ import annotations
 from typing import Any
 
 from bench import Ctx, benchmark
+from trees.clock import ManualClock, setup_tree
+from trees.leaf import Leaf
+from trees.library import LIBRARY_DIR
+from trees.registry import REGISTRY
+from trees.xml import export_xml, load_tree, parse_tree_text
 
 
 def _running_registry() -> Any:
     from py_trees.common import Status
-
-    from trees.leaf import Leaf
-    from trees.registry import REGISTRY
 
     class Running(Leaf):
         """Conditions hold, the plan yields route point 0, every other action keeps running."""
@@ -33,9 +35,6 @@ def _running_registry() -> Any:
 
 @benchmark("trees_load")
 def trees_load(ctx: Ctx) -> dict[str, Any]:
-    from trees.library import LIBRARY_DIR
-    from trees.xml import load_tree
-
     path = LIBRARY_DIR / "truck_loading.xml"
     stats = Ctx.time(lambda: load_tree(path, instantiate=False), ctx.repeats(50, 3))
     return {**stats, "nodes": load_tree(path, instantiate=False).node_count}
@@ -44,10 +43,6 @@ def trees_load(ctx: Ctx) -> dict[str, Any]:
 @benchmark("trees_tick")
 def trees_tick(ctx: Ctx) -> dict[str, Any]:
     from py_trees.visitors import VisitorBase
-
-    from trees.clock import ManualClock, setup_tree
-    from trees.library import LIBRARY_DIR
-    from trees.xml import load_tree
 
     tree = load_tree(LIBRARY_DIR / "trench.xml", _running_registry(), namespace="/bench/")
     setup_tree(tree.root, clock=ManualClock())
@@ -75,9 +70,6 @@ def trees_tick(ctx: Ctx) -> dict[str, Any]:
 
 @benchmark("trees_roundtrip")
 def trees_roundtrip(ctx: Ctx) -> dict[str, Any]:
-    from trees.library import LIBRARY_DIR
-    from trees.xml import export_xml, load_tree, parse_tree_text
-
     root = load_tree(LIBRARY_DIR / "large_pile.xml", instantiate=False).root
     return Ctx.time(
         lambda: parse_tree_text(export_xml(root), instantiate=False), ctx.repeats(50, 3)

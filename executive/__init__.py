@@ -1,1 +1,1 @@
-"""digsite's executive: task files, the high-level task planner, tree compiler, runner and CLI."""
+"""digsite's executive engine: the high-level task planner, tree compiler, runner and journal."""

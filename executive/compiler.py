@@ -22,11 +22,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from executive.context import first_pending_route_point
-from executive.plan import Plan, RoutePoint, Subtask
-from executive.tasks import DumpMode
+from base.plan import Plan, RoutePoint, Subtask
+from base.tasks import DumpMode
 from trees import idioms
 from trees._base import Behaviour
+from trees.context import first_pending_route_point
+from trees.decorators import RetryUntilSuccessful
 from trees.registry import REGISTRY, SkillRegistry
 from trees.xml import write_tree_xml
 
@@ -133,13 +134,11 @@ def _material_removal(leaf: Any, sub: Subtask, opts: CompileOptions) -> Behaviou
 
 
 def _retry(node: Behaviour, attempts: int) -> Behaviour:
-    from trees.decorators import RetryUntilSuccessful
-
     return RetryUntilSuccessful(f"retry {node.name}", node, num_attempts=attempts)
 
 
 def tree_id_for(plan: Plan) -> str:
-    return "".join(w.capitalize() for w in plan.task.kind.value.split("_")) + "Mission"
+    return "".join(w.capitalize() for w in plan.task.kind.split("_")) + "Mission"
 
 
 def export_tree_xml(

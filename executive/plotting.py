@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from executive.plan import Plan, RouteKind
+from base.plan import Plan, RouteKind
 
 
 def _pyplot() -> Any:
@@ -102,7 +102,7 @@ def plot_plan(plan: Plan, path: str | Path, *, title: str | None = None) -> Path
     n_sub = len(plan.subtasks)
     ax.set_title(
         title
-        or f"{plan.task.name}: {plan.task.kind.value}, {plan.machine}\n"
+        or f"{plan.task.name}: {plan.task.kind}, {plan.machine}\n"
         f"{len(plan.route_points)} route points, {n_sub} sub-tasks, "
         f"d = {plan.parameters.get('d_m', math.nan):.2f} m"
     )

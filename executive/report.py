@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from executive.context import RunRecords
-from executive.plan import Plan
+from base.plan import Plan
+from trees.context import RunRecords
 
 
 def zone_metrics(terrain: Any, plan: Plan) -> dict[str, float]:

@@ -18,7 +18,7 @@ from typing import Any
 import py_trees
 from py_trees.common import Status
 
-from executive.context import ExcavatorContext
+from trees.context import ExcavatorContext
 from trees.reasons import failure_reason
 
 TICK_S = 0.1

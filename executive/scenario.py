@@ -13,12 +13,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from executive.plan import Plan
-from executive.tasks import DumpMode, Task, TaskKind
+from base.geometry import Pose2D
+from base.plan import Plan
+from base.tasks import DumpMode, Task
+from executive.kinds import task_kind
+from executive.trucks import add_truck_pool
+from sim.terrain import Terrain
+from sim.truck import TruckSpec
+from sim.world import World
 from skills.catalogue import MachineModel
-from skills.geometry import Pose2D
+from skills.kinematics import ready_pose
+from skills.mpc import MPCTracker
 
 APPROACH_M = 3.0  # the excavator starts this far before its first route point
+ARM_CLEARANCE_M = 1.0  # the bucket starts this far above the material under it
 SITE_MARGIN_M = 6.0
 
 
@@ -61,36 +69,50 @@ def build_world(
     options: SiteOptions | None = None,
     *,
     excavator_id: str = "exc1",
-):
+) -> World:
     """The world for a single-excavator run (``digsite run``)."""
-    from sim.terrain import Terrain
-    from sim.world import World
-    from skills.kinematics import ready_pose
-    from skills.mpc import MPCTracker
 
     opts = options or SiteOptions()
     start = start_pose(task, plan, opts.approach_m)
-    x0, y0, x1, y1 = site_bounds(task, plan, model, start)
-    base_height = task.top_height_m if task.kind is TaskKind.TRENCH else task.target_height_m
-    terrain = Terrain.flat(x0, y0, x1 - x0, y1 - y0, opts.resolution_m, height_m=base_height)
-    if task.kind is not TaskKind.TRENCH:
-        terrain.add_pile(
-            np.asarray(plan.task.zone_polygon_map), task.top_height_m - task.target_height_m
-        )
+    ground = task_kind(task.kind).ground_height_m(task)
+    terrain = site_terrain(site_bounds(task, plan, model, start), opts.resolution_m, ground)
+    shape_task_terrain(terrain, task, plan)
     if opts.hard_layer_depth_m is not None:
         terrain.set_hard_layer(opts.hard_layer_depth_m)
     world = World(terrain, seed=opts.seed)
-    # the bucket starts curled, 1 m above the material: a tall pile would hold the carry pose
-    lift = max(task.top_height_m, task.target_height_m) - base_height + 1.0
-    world.add_excavator(
-        excavator_id, model, start, tracker_factory=MPCTracker, joints_rad=ready_pose(model, lift)
-    )
+    place_excavator(world, excavator_id, model, start, task, ground)
     if is_truck_task(task):
-        from executive.trucks import add_truck_pool
-        from sim.truck import TruckSpec
-
+        x0, y0 = terrain.origin_xy
         add_truck_pool(world, TruckSpec(), Pose2D(x0 + 10.0, y0 + 10.0, 0.0))
     return world
+
+
+def site_terrain(
+    bounds: tuple[float, float, float, float], resolution_m: float, ground_m: float
+) -> Terrain:
+    """Level ground over ``bounds`` (x0, y0, x1, y1) at ``ground_m``."""
+    x0, y0, x1, y1 = bounds
+    return Terrain.flat(x0, y0, x1 - x0, y1 - y0, resolution_m, height_m=ground_m)
+
+
+def shape_task_terrain(terrain: Terrain, task: Task, plan: Plan) -> None:
+    """Put the task's material on the ground, as its kind says (a pile's box, ...)."""
+    task_kind(task.kind).shape_terrain(terrain, task, plan)
+
+
+def place_excavator(
+    world: World, excavator_id: str, model: MachineModel, pose: Pose2D, task: Task, ground_m: float
+) -> None:
+    """The excavator at ``pose`` with the MPC base tracker, its bucket curled level
+    ``ARM_CLEARANCE_M`` above the task's material (a tall pile would hold the carry pose)."""
+    lift = max(task.top_height_m - ground_m, task.target_height_m - ground_m, 0.0)
+    world.add_excavator(
+        excavator_id,
+        model,
+        pose,
+        tracker_factory=MPCTracker,
+        joints_rad=ready_pose(model, lift + ARM_CLEARANCE_M),
+    )
 
 
 def truck_stand(task: Task, base: Pose2D, model: MachineModel) -> Pose2D:

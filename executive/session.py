@@ -20,12 +20,14 @@ from typing import Any, Protocol
 import numpy as np
 import py_trees
 
+from base.errors import DigsiteError
+from base.plan import Plan
+from base.tasks import Task
 from executive.compiler import CompileOptions, compile_plan, export_tree_xml, tree_id_for
-from executive.context import ExcavatorContext, RunControl, RunRecords
-from executive.errors import DigsiteError
 from executive.journal import Journal, JournalError
-from executive.plan import Plan
+from executive.kinds import load_task, parse_task_text
 from executive.planner import plan_task
+from executive.plotting import plot_plan
 from executive.report import (
     isolated_columns,
     plot_fill,
@@ -35,9 +37,13 @@ from executive.report import (
 )
 from executive.runner import Agent, ProgressBar, Runner, RunOutcome, want_progress
 from executive.scenario import SiteOptions, build_world, is_truck_task, truck_stand
-from executive.tasks import Task, parse_task_text
 from executive.trucks import TruckShuttle
+from sim.checkpoint import restore_into as restore_checkpoint
+from sim.checkpoint import save as save_checkpoint
+from sim.render import render_world
 from skills.catalogue import MachineModel, get_machine
+from trees.context import ExcavatorContext, RunControl, RunRecords
+from trees.xml import load_tree
 
 EXCAVATOR_ID = "exc1"
 JOURNAL_VERSION = 1
@@ -133,7 +139,7 @@ class Session:
 
         with tempfile.TemporaryDirectory() as tmp:
             world = Path(tmp) / "world.ckpt"
-            self.world.save_checkpoint(world)
+            save_checkpoint(self.world, Path(world))
             blob = np.frombuffer(world.read_bytes(), dtype=np.uint8)
         ctx = self.context
         keys = list(ctx.dump_views)
@@ -153,7 +159,7 @@ class Session:
         with np.load(path) as data, tempfile.TemporaryDirectory() as tmp:
             world = Path(tmp) / "world.ckpt"
             world.write_bytes(data["world"].tobytes())
-            self.world.restore_checkpoint(world)
+            restore_checkpoint(self.world, Path(world))
             keys = [tuple(k) for k in json.loads(str(data["view_keys"]))]
             self._known = (
                 data["memory_heights"].copy(),
@@ -180,8 +186,6 @@ class Session:
         )
         ns = f"/{EXCAVATOR_ID}/"
         if self.cfg.tree_path:
-            from trees.xml import load_tree
-
             root = load_tree(self.cfg.tree_path, namespace=ns).root
         else:
             root = compile_plan(
@@ -272,7 +276,7 @@ class Session:
             "status": outcome.status,
             "reason": outcome.reasons.get(EXCAVATOR_ID),
             "task": self.task.name,
-            "kind": self.plan.task.kind.value,
+            "kind": self.plan.task.kind,
             "machine": self.model.name,
             "seed": self.cfg.seed,
             "sim_time_s": outcome.sim_time_s,
@@ -299,7 +303,8 @@ class Session:
             "notes": self.context.records.notes,
             "out_dir": str(self.out),
         }
-        self.world.render(
+        render_world(
+            self.world,
             self.out / "terrain_after.png",
             title=f"{self.task.name}: after",
             polygons=[self.plan.task.zone_polygon_map],
@@ -323,8 +328,6 @@ def start(cfg: RunConfig, observers: Sequence[RunObserver] = ()) -> dict[str, An
         )
     text = Path(cfg.task_path).read_text(encoding="utf-8") if Path(cfg.task_path).exists() else None
     if text is None:
-        from executive.tasks import load_task
-
         load_task(cfg.task_path)  # raises the clear file-not-found error
         raise AssertionError("unreachable")
     task = parse_task_text(text, cfg.task_path, machine=cfg.machine)
@@ -335,8 +338,6 @@ def start(cfg: RunConfig, observers: Sequence[RunObserver] = ()) -> dict[str, An
         field="--machine" if cfg.machine else "machine",
     )
     if cfg.tree_path:
-        from trees.xml import load_tree
-
         load_tree(cfg.tree_path, namespace=f"/{EXCAVATOR_ID}/", instantiate=False)  # validate
     plan = plan_task(task, model)
     out.mkdir(parents=True, exist_ok=True)
@@ -364,10 +365,10 @@ def start(cfg: RunConfig, observers: Sequence[RunObserver] = ()) -> dict[str, An
         tree_id=tree_id_for(plan),
         wall_time_s=0.0,
     )
-    from executive.plotting import plot_plan
 
     plot_plan(plan, out / "plan.png")
-    session.world.render(
+    render_world(
+        session.world,
         out / "terrain_before.png",
         title=f"{task.name}: before",
         polygons=[plan.task.zone_polygon_map],

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from skills.geometry import Pose2D
+from base.geometry import Pose2D
 from skills.machine import TruckBed
 
 POOL = ("truck1", "truck2")

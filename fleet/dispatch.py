@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from executive.errors import PlanningError
+from base.errors import InputError, PlanningError
 
 
 @dataclass(frozen=True)
@@ -137,8 +137,6 @@ RATE_POLICIES = frozenset({"lp_guided"})
 
 
 def get_policy(name: str) -> Policy:
-    from executive.errors import InputError
-
     if name not in POLICIES:
         import difflib
 

@@ -16,7 +16,7 @@ from enum import Enum
 
 import numpy as np
 
-from executive.validation import Fields
+from base.validation import Fields
 
 
 class DistKind(str, Enum):

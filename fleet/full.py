@@ -35,15 +35,19 @@ from typing import Any
 import numpy as np
 import py_trees
 
-from executive.context import Cursor, ExcavatorContext, RunControl
-from executive.errors import SimulationError
+from base.errors import SimulationError
+from base.geometry import Pose2D
+from executive.compiler import CompileOptions, compile_plan
+from executive.report import zone_metrics
 from executive.runner import TICK_S, Agent, tick_root
 from fleet.coordinator import Coordinator
 from fleet.full_loader import TreeLoader
 from fleet.full_world import Member, build_site_world, members, stand_rules
 from fleet.schedule import Schedule
+from fleet.shift import make_travel
 from fleet.site import HaulModel, Site
-from skills.geometry import Pose2D
+from sim.terrain import Terrain
+from trees.context import Cursor, ExcavatorContext, RunControl
 from trees.reasons import failure_reason
 
 DEFAULT_RESOLUTION_M = 0.1
@@ -119,7 +123,6 @@ def tick_agent(agent: Agent, t_s: float) -> None:
 
 def task_terrain(terrain: Any, member: Member, margin_m: float = 1.0) -> Any:
     """The part of the site's terrain around one task's zone (its figures need no more)."""
-    from sim.terrain import Terrain
 
     zone = np.asarray(member.plan.task.zone_polygon_map)
     (x0, y0), (x1, y1) = zone.min(axis=0) - margin_m, zone.max(axis=0) + margin_m
@@ -166,8 +169,6 @@ class FullRun:
         *,
         on_tick: Callable[[float], None] | None = None,
     ) -> None:
-        from executive.report import zone_metrics
-
         self.options = options or FullOptions()
         self.site = full_site(site)
         self.run_dir = Path(run_dir)
@@ -231,7 +232,6 @@ class FullRun:
 
     def _tree(self, m: Member, ctx: ExcavatorContext) -> py_trees.trees.BehaviourTree:
         """The plan's tree over the sub-tasks not yet done, in the excavator's namespace."""
-        from executive.compiler import CompileOptions, compile_plan
 
         ns = f"/{m.exc.id}/"
         _clear_namespace(ns)
@@ -261,8 +261,6 @@ class FullRun:
         return self.site.truck(truck_id).type.centre_for_bed(bed)
 
     def _travel(self) -> Any:
-        from fleet.simulate import make_travel
-
         sumo = self.site.haul.model is HaulModel.SUMO
         return make_travel(self.site, self.run_dir, full_fidelity=sumo)
 

@@ -23,8 +23,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from base.geometry import Pose2D
 from fleet.loading import PassEvent, PayloadLimits
-from skills.geometry import Pose2D
 from skills.machine import TruckBed
 
 # The bucket load estimate is ~3 % (1 sigma) off (sim.sensors): hold back a bucket unless it fits

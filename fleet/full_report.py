@@ -12,8 +12,14 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from executive.report import plot_fill, regions_meeting_end, zone_metrics
 from fleet.full import ExcavatorRun, FullOptions, FullRun, task_terrain
+from fleet.invariants import check_schedule
+from fleet.kpis import compute_kpis
+from fleet.report import write_report
+from fleet.shift import RunResult, planned_figures
 from fleet.site import Site
+from sim.render import render_world
 
 
 def simulate_full(
@@ -25,9 +31,6 @@ def simulate_full(
 ) -> Any:
     """The site's shift in the full fidelity; a ``fleet.simulate.RunResult`` whose ``kpis``
     carry ``excavators`` (each one's run summary) and ``soil`` (the world's budget)."""
-    from fleet.invariants import check_schedule
-    from fleet.kpis import compute_kpis
-    from fleet.simulate import RunResult, planned_figures
 
     out = Path(out_dir) if out_dir is not None else None
     with tempfile.TemporaryDirectory(prefix="digsite-full-") as tmp:
@@ -51,7 +54,6 @@ def simulate_full(
 
 def excavator_summary(full: FullRun, run: ExcavatorRun) -> dict[str, Any]:
     """One excavator's run, as ``digsite run`` reports it, plus what it loaded."""
-    from executive.report import regions_meeting_end, zone_metrics
 
     m = run.member
     terrain = task_terrain(full.world.terrain, m)
@@ -65,7 +67,7 @@ def excavator_summary(full: FullRun, run: ExcavatorRun) -> dict[str, Any]:
     out: dict[str, Any] = {
         "machine": m.model.name,
         "task": m.task.name,
-        "kind": m.plan.task.kind.value,
+        "kind": m.plan.task.kind,
         "status": status,
         "reason": run.agent.reason,
         "finished_at_s": run.stopped_s,
@@ -114,13 +116,10 @@ def _render(full: FullRun, path: Path, when: str) -> Path:
 
     zones = [np.asarray(r.member.plan.task.zone_polygon_map) for r in full.excavators]
     title = f"{full.site.name}: {when}"
-    return full.world.render(path, title=title, polygons=zones)
+    return render_world(full.world, path, title=title, polygons=zones)
 
 
 def write_full_report(result: Any, full: FullRun, out: Path) -> Any:
-    from executive.report import plot_fill
-    from fleet.report import write_report
-
     result = write_report(result, full.site, out)
     files = dict(result.files)
     run = json.loads(files["run"].read_text(encoding="utf-8"))

@@ -17,15 +17,18 @@ from typing import Any
 
 import numpy as np
 
-from executive.errors import SiteFileError
-from executive.plan import Plan
-from executive.tasks import TaskKind
+from base.errors import SiteFileError
+from base.geometry import Pose2D, clip_polygon, polygon_area, rectangle
+from base.plan import Plan
+from executive.kinds import task_kind
+from executive.planner import plan_task
+from executive.scenario import place_excavator, shape_task_terrain, site_terrain
+from executive.scenario import site_bounds as task_bounds
 from fleet.full_loader import StandRule
 from fleet.site import Excavator, Site
-from skills.geometry import Pose2D, clip_polygon, polygon_area, rectangle
+from sim.world import SoilParams, World
 
 SITE_MARGIN_M = 6.0  # ground beyond the furthest thing anyone reaches
-ARM_CLEARANCE_M = 1.0  # the bucket starts this far above the material under it
 
 
 @dataclass(frozen=True)
@@ -46,7 +49,6 @@ class Member:
 
 def members(site: Site) -> list[Member]:
     """Plan every excavator's task (the full fidelity needs a task: a tree alone has no plan)."""
-    from executive.planner import plan_task
 
     out = []
     for exc in site.excavators:
@@ -64,12 +66,7 @@ def members(site: Site) -> list[Member]:
 
 def ground_height_m(site: Site, group: list[Member]) -> float:
     """The site's level ground: a trench's top, a pile's goal height; the tasks must agree."""
-    heights = {
-        m.exc.id: (
-            m.task.top_height_m if m.task.kind is TaskKind.TRENCH else m.task.target_height_m
-        )
-        for m in group
-    }
+    heights = {m.exc.id: task_kind(m.task.kind).ground_height_m(m.task) for m in group}
     first = next(iter(heights.values()))
     odd = {k: v for k, v in heights.items() if abs(v - first) > 1e-6}
     if odd:
@@ -135,8 +132,6 @@ def _check_stands(site: Site, m: Member, rule: StandRule) -> None:
 def site_bounds(
     site: Site, group: list[Member], stands: dict[str, StandRule]
 ) -> tuple[float, float, float, float]:
-    from executive.scenario import site_bounds as task_bounds
-
     boxes = [np.array(task_bounds(m.task, m.plan, m.model, m.exc.pose)) for m in group]
     lo = np.min([b[:2] for b in boxes], axis=0)
     hi = np.max([b[2:] for b in boxes], axis=0)
@@ -149,41 +144,21 @@ def site_bounds(
     return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
 
-def start_joints(model: Any, clearance_z_m: float) -> tuple[float, float, float, float] | None:
-    """Bucket curled level at the near edge of the band, ``clearance_z_m`` above the ground
-    (over a pile's top, so the first approach starts above the material); None: carry pose."""
-    from skills.kinematics import ready_pose
-
-    return ready_pose(model, clearance_z_m)
-
-
 def build_site_world(
     site: Site, group: list[Member], stands: dict[str, StandRule], *, resolution_m: float
 ) -> Any:
     """The site's ``World`` (see the module docstring)."""
-    from sim.terrain import Terrain
-    from sim.world import SoilParams, World
-    from skills.mpc import MPCTracker
 
     ground = ground_height_m(site, group)
-    x0, y0, x1, y1 = site_bounds(site, group, stands)
-    terrain = Terrain.flat(x0, y0, x1 - x0, y1 - y0, resolution_m, height_m=ground)
+    terrain = site_terrain(site_bounds(site, group, stands), resolution_m, ground)
     for m in group:
-        if m.task.kind is not TaskKind.TRENCH:
-            zone = np.asarray(m.plan.task.zone_polygon_map)
-            terrain.add_pile(zone, m.task.top_height_m - m.task.target_height_m)
+        shape_task_terrain(terrain, m.task, m.plan)
     world = World(
         terrain, seed=site.seed, soil=SoilParams(density_t_m3=site.soil.bank_density_t_m3)
     )
     for m in group:
-        lift = max(m.task.top_height_m - ground, 0.0) + ARM_CLEARANCE_M
-        world.add_excavator(
-            m.exc.id,
-            m.model,
-            m.exc.pose,
-            tracker_factory=MPCTracker,
-            joints_rad=start_joints(m.model, lift),
-        )
+        place_excavator(world, m.exc.id, m.model, m.exc.pose, m.task, ground)
+    x0, y0 = terrain.origin_xy
     park = Pose2D(x0 + 1.0, y0 + 1.0, 0.0)
     for t in site.trucks:
         world.add_truck(t.id, t.type.to_sim_spec(), park).depart()

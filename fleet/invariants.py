@@ -13,7 +13,7 @@ from __future__ import annotations
 import itertools
 from collections import defaultdict
 
-from executive.errors import SimulationError
+from base.errors import SimulationError
 from fleet.loading import PayloadLimits
 from fleet.schedule import CycleRecord, CycleStatus, Schedule
 from fleet.site import Site

@@ -13,10 +13,12 @@ from enum import Enum
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from fleet.gantt import plot_gantt
 from fleet.schedule import CycleRecord, FleetEvent, PassRecord, Schedule
+from fleet.sumo import sumo_statistics
 
 if TYPE_CHECKING:
-    from fleet.simulate import RunResult
+    from fleet.shift import RunResult
     from fleet.site import Site
 
 
@@ -60,7 +62,6 @@ def kpis_json(kpis: dict[str, Any]) -> str:
 
 def write_report(result: RunResult, site: Site, out: Path) -> RunResult:
     """Write every output of a run into ``out``; returns the result with ``files`` filled."""
-    from fleet.gantt import plot_gantt
 
     out.mkdir(parents=True, exist_ok=True)
     s = result.schedule
@@ -88,8 +89,6 @@ def write_report(result: RunResult, site: Site, out: Path) -> RunResult:
         "files": {k: v.name for k, v in files.items()},
     }
     if (out / "sumo" / "statistics.xml").is_file():
-        from fleet.sumo import sumo_statistics  # SUMO's own count of teleports and its RTF
-
         run["sumo"] = sumo_statistics(out)
     files["run"].write_text(json.dumps(run, indent=2) + "\n", encoding="utf-8")
     files["report"].write_text(report_md(result, site, files), encoding="utf-8")

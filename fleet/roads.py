@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from executive.errors import SimulationError
-from skills.geometry import Point
+from base.errors import MissingExtraError, SimulationError
+from base.geometry import Point
 
 NETCONVERT_OPTIONS = (
     "--offset.disable-normalization",
@@ -230,7 +230,6 @@ def sumo_binary(name: str) -> Path:
     for c in candidates:
         if c.is_file() and os.access(c, os.X_OK):
             return c
-    from executive.errors import MissingExtraError
 
     raise MissingExtraError(f"SUMO's {name}", "sumo")
 

@@ -1,6 +1,6 @@
 """Site files: the excavators, trucks, roads, dumps and rules of one site, parsed once.
 
-``load_site(path)`` reads the YAML through ``executive.validation`` (every bad field is a
+``load_site(path)`` reads the YAML through ``base.validation`` (every bad field is a
 ``SiteFileError`` naming file, field, line and what is valid; see ``fleet.site_parse``) into the
 frozen ``Site`` below. ``docs/fleet.md`` documents every field with its unit.
 """
@@ -14,12 +14,13 @@ from enum import Enum
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from base.geometry import Pose2D
 from fleet.distributions import Distribution
 from fleet.roads import Roads
-from skills.geometry import Pose2D
+from sim.truck import TruckSpec
 
 if TYPE_CHECKING:
-    from executive.tasks import Task
+    from base.tasks import Task
     from sim.truck import TruckSpec
     from skills.catalogue import MachineModel
 
@@ -97,7 +98,6 @@ class TruckType:
 
     def to_sim_spec(self) -> TruckSpec:
         """The simulator's ``sim.truck.TruckSpec`` of this type (rails = floor + side depth)."""
-        from sim.truck import TruckSpec
 
         return TruckSpec(
             name=self.name,
@@ -299,19 +299,3 @@ class Site:
         if haul is not None:
             out = replace(out, haul=replace(out.haul, model=haul))
         return out
-
-
-def load_site(path: str | Path, *, machine_dirs: tuple[str, ...] = ()) -> Site:
-    """Read and validate a site file (task and tree paths relative to it)."""
-    from fleet.site_parse import load
-
-    return load(Path(path), machine_dirs)
-
-
-def parse_site_text(
-    text: str, path: str | Path = "<site>", *, machine_dirs: tuple[str, ...] = ()
-) -> Site:
-    """Parse site YAML text (for tests and tools); relative paths resolve against ``path``."""
-    from fleet.site_parse import parse_text
-
-    return parse_text(text, Path(path), machine_dirs)

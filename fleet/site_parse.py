@@ -7,8 +7,11 @@ import math
 from pathlib import Path
 from typing import Any
 
-from executive.errors import DigsiteError, MachineModelError, SiteFileError
-from executive.validation import Fields, parse_yaml, read_yaml
+from base.errors import DigsiteError, MachineModelError, SiteFileError
+from base.geometry import Pose2D
+from base.validation import Fields, parse_yaml, read_yaml
+from executive.kinds import load_task
+from fleet.dispatch import POLICIES
 from fleet.distributions import (
     DistKind,
     Distribution,
@@ -36,7 +39,8 @@ from fleet.site import (
     Truck,
     TruckType,
 )
-from skills.geometry import Pose2D
+from skills.catalogue import get_machine
+from skills.kinematics import reach_interval
 
 MAX_SHIFT_H = 24.0 * 7
 
@@ -335,8 +339,6 @@ def _fleet(
 
 
 def _excavator(e: Fields, ctx: _Ctx) -> Excavator:
-    from skills.catalogue import get_machine
-
     exc_id = e.string("id")
     machine = e.string("machine")
     try:
@@ -377,8 +379,6 @@ def _excavator(e: Fields, ctx: _Ctx) -> Excavator:
 
 
 def _task(e: Fields, ref: Path, machine: str) -> Any:
-    from executive.tasks import load_task
-
     task = load_task(ref)
     if task.machine != machine:
         raise e.fail(
@@ -436,8 +436,6 @@ def _task_stand(task: Any, pose: Pose2D) -> Pose2D | None:
 def _check_reach(
     lf: Fields, exc_id: str, model: Any, pose: Pose2D, stand: StopPoint, types: dict[str, TruckType]
 ) -> None:
-    from skills.kinematics import reach_interval
-
     d = math.hypot(stand.pose.x - pose.x, stand.pose.y - pose.y)
     for tt in types.values():
         z = stand.ground_z_m + tt.bed.floor_height_m + tt.bed.depth_m + 0.5
@@ -544,8 +542,6 @@ def _dump(d: Fields, roads: Roads) -> DumpSite:
 
 
 def _dispatch(f: Fields) -> DispatchRules:
-    from fleet.dispatch import POLICIES
-
     policy = f.string("policy", "least_truck_wait", choices=sorted(POLICIES))
     band = f.vector("payload_band", 2, (0.95, 1.05), positive=True)
     if not band[0] <= 1.0 <= band[1] or band[1] > 1.5:
@@ -628,3 +624,8 @@ def _check_connected(f: Fields, site: Site) -> None:
                     f"no road from {what} (node {node}) to {exc.id}'s {name} (edge {to.edge})",
                     valid="edges that connect them",
                 )
+
+
+def load_site(path: str | Path, *, machine_dirs: tuple[str, ...] = ()) -> Site:
+    """Read and validate a site file (task and tree paths relative to it)."""
+    return load(Path(path), machine_dirs)

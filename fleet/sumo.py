@@ -23,7 +23,8 @@ from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import quoteattr
 
-from executive.errors import SimulationError, require
+from base.errors import SimulationError, require
+from base.geometry import Pose2D
 from fleet.roads import build_network
 from fleet.site import Site
 from fleet.travel import (
@@ -35,7 +36,6 @@ from fleet.travel import (
     TravelIncident,
     stop_of,
 )
-from skills.geometry import Pose2D
 
 EXECUTIVE_TICK_S = 0.1
 STOP_FOREVER_S = 1.0e7  # a parking stop the coordinator ends with resume()

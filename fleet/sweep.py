@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from executive.errors import InputError
+from base.errors import InputError
 from fleet.simulate import simulate
 from fleet.site import Site
 

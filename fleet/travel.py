@@ -19,10 +19,10 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from base.geometry import Pose2D
 from fleet.distributions import Distribution, rng_for
 from fleet.roads import RoadPath
 from fleet.site import Site, StopPoint, Truck
-from skills.geometry import Pose2D
 
 
 class PlaceKind(str, Enum):

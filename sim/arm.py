@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from executive.errors import SimulationError
+from base.errors import SimulationError
 from skills.catalogue import JOINTS, MachineModel
 from skills.controllers import PidController, PidGains, ValveTable, joint_tables
 from skills.machine import JointTrajectory

@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from base.geometry import Pose2D
 from sim.terrain import Terrain
 from skills.catalogue import MachineModel
 from skills.controllers import ValveTable, track_table
-from skills.geometry import Pose2D
 
 
 @dataclass(frozen=True)

@@ -14,47 +14,31 @@ from __future__ import annotations
 import importlib
 import json
 import math
-from dataclasses import asdict, fields
+from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from executive.errors import SimulationError
-from skills.catalogue import JointLimits, MachineModel
+from base.errors import SimulationError
+from base.geometry import Pose2D
+from sim.arm import ArmParams, TrajectoryRun
+from sim.base import BaseParams
+from sim.lidar import LidarConfig
+from sim.machine import BaseRun, DumpEvent
+from sim.sensors import FrameState, RtkConfig
+from sim.terrain import Terrain
+from sim.truck import TruckSpec
+from sim.world import SoilParams, World
+from skills.controllers import PidGains
 from skills.machine import BasePath, JointTrajectory, SimpleHandle
+from skills.machine_model import model_from_dict
 
 if TYPE_CHECKING:
     from sim.machine import SimMachine, TrackerFactory
     from sim.world import World
 
 FORMAT = "digsite-sim-checkpoint/1"
-
-
-# -- machine models -----------------------------------------------------------------------------
-
-
-def model_to_dict(model: MachineModel) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for f in fields(model):
-        if f.name == "reach_cache":
-            continue
-        v = getattr(model, f.name)
-        if f.name == "joints":
-            v = {k: asdict(j) for k, j in v.items()}
-        elif isinstance(v, dict) or hasattr(v, "items"):
-            v = dict(v)
-        elif isinstance(v, tuple):
-            v = list(v)
-        out[f.name] = v
-    return out
-
-
-def model_from_dict(d: dict[str, Any]) -> MachineModel:
-    kw = dict(d)
-    kw["joints"] = {k: JointLimits(**j) for k, j in d["joints"].items()}
-    kw["lidar_mount_m"] = tuple(d["lidar_mount_m"])
-    return MachineModel(**kw)
 
 
 def factory_name(factory: object) -> str | None:
@@ -76,7 +60,9 @@ def import_factory(name: str) -> TrackerFactory:
 # -- save ---------------------------------------------------------------------------------------
 
 
-def save(world: World, path: Path) -> Path:
+def save(world: World, path: str | Path) -> Path:
+    """Write the world's whole state to ``path`` (an ``.npz``); returns the path written."""
+    path = Path(path)
     world._pending.flush()
     arrays: dict[str, np.ndarray] = {}
     t = world.terrain
@@ -171,8 +157,6 @@ def _frame_dict(fs: Any) -> dict[str, Any]:
 
 
 def _frame_from(f: dict[str, Any]) -> Any:
-    from sim.sensors import FrameState
-
     return FrameState(
         int(f["frame"]),
         float(f["stamp_s"]),
@@ -261,7 +245,10 @@ def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     return meta, arrays
 
 
-def restore_into(world: World, path: Path) -> None:
+def restore_into(world: World, path: str | Path) -> None:
+    """Put ``world`` back to a checkpoint of the same scenario (else ``SimulationError``, and
+    nothing changes)."""
+    path = Path(path)
     meta, arrays = _read(path)
     mine = world.fingerprint()
     if meta["fingerprint"] != mine:
@@ -273,18 +260,17 @@ def restore_into(world: World, path: Path) -> None:
 
 
 def load(
-    path: Path, *, expected_fingerprint: str | None, tracker_factory: TrackerFactory | None
+    path: str | Path,
+    *,
+    expected_fingerprint: str | None = None,
+    tracker_factory: TrackerFactory | None = None,
 ) -> World:
-    from sim.arm import ArmParams
-    from sim.base import BaseParams
-    from sim.lidar import LidarConfig
-    from sim.sensors import RtkConfig
-    from sim.terrain import Terrain
-    from sim.truck import TruckSpec
-    from sim.world import SoilParams, World
-    from skills.controllers import PidGains
-    from skills.geometry import Pose2D
+    """Rebuild a world from a checkpoint file alone (machine models travel in the file).
 
+    Trackers: ``tracker_factory`` if given, else the factory recorded in the file when it is
+    importable (a module-level class or function), else the pure-pursuit tracker.
+    """
+    path = Path(path)
     meta, arrays = _read(path)
     if expected_fingerprint is not None and meta["fingerprint"] != expected_fingerprint:
         raise SimulationError(
@@ -363,8 +349,6 @@ def _apply(world: World, meta: dict[str, Any], arrays: dict[str, np.ndarray], pa
 
 
 def _apply_machine(m: SimMachine, st: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
-    from sim.machine import BaseRun, DumpEvent
-
     pre = f"m{m.index}_"
     a, b = m.arm, m.base
     s = st["arm"]
@@ -426,8 +410,6 @@ def _apply_machine(m: SimMachine, st: dict[str, Any], arrays: dict[str, np.ndarr
 
 
 def _apply_traj(m: SimMachine, s: dict[str, Any], arrays: dict[str, np.ndarray], pre: str) -> None:
-    from sim.arm import TrajectoryRun
-
     cut = arrays.get(pre + "traj_cut")
     traj = JointTrajectory(
         np.array(arrays[pre + "traj_t"]),
@@ -446,8 +428,6 @@ def _apply_traj(m: SimMachine, s: dict[str, Any], arrays: dict[str, np.ndarray],
 
 
 def _apply_truck(tr: Any, st: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
-    from skills.geometry import Pose2D
-
     tr._pose = Pose2D(*st["pose"])
     tr._cs = (math.cos(tr._pose.heading_rad), math.sin(tr._pose.heading_rad))
     tr.ground_z_m = float(st["ground_z_m"])

@@ -26,8 +26,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from executive.errors import SimulationError
+from base.errors import SimulationError
 from sim.base import rotation_rows
+from sim.terrain import bilinear
 from skills.machine import PointCloud
 
 if TYPE_CHECKING:
@@ -119,8 +120,6 @@ class SurfaceSampler:
         self.trucks = [TruckSurface.of(t) for t in trucks if t.on_site]
 
     def __call__(self, x: FloatArray, y: FloatArray) -> FloatArray:
-        from sim.terrain import bilinear
-
         t = self.terrain
         h = bilinear(t.heights, t.origin_xy, t.resolution_m, x, y)
         for truck in self.trucks:

@@ -16,13 +16,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from executive.errors import SimulationError
+from base.errors import SimulationError
+from base.geometry import Pose2D
 from sim.arm import ArmDrive, ArmParams, TrajectoryRun, validate_trajectory
 from sim.base import BaseDrive, BaseParams
 from sim.lidar import LidarConfig, SurfaceSampler
 from sim.sensors import FrameState, RtkConfig, SensorSuite
 from skills.catalogue import JOINTS, MachineModel
-from skills.geometry import Pose2D
 from skills.machine import (
     BasePath,
     BasePose,

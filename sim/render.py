@@ -10,6 +10,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from base.geometry import rectangle
+
 if TYPE_CHECKING:
     from sim.terrain import Terrain
     from sim.world import World
@@ -114,8 +116,6 @@ def _draw_world(ax: Any, world: World, plt: Any) -> None:
     from matplotlib.patches import Polygon
     from matplotlib.transforms import Affine2D
 
-    from skills.geometry import rectangle
-
     load_cmap = plt.get_cmap("YlOrBr")
     for truck in world.trucks.values():
         if not truck.on_site:
@@ -176,3 +176,17 @@ def _draw_world(ax: Any, world: World, plt: Any) -> None:
             zorder=6,
             bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1},
         )
+
+
+def render_world(
+    world: World, path: str | Path, *, title: str | None = None, **kwargs: Any
+) -> Path:
+    """The terrain with trucks (bed loads) and excavators, to PNG.
+
+    The colour scale spans the initial and the current heights, so pictures of one run taken at
+    different times compare directly.
+    """
+    h, h0 = world.terrain.heights, world.initial_heights
+    kwargs.setdefault("vmin", float(min(h.min(), h0.min())))
+    kwargs.setdefault("vmax", float(max(h.max(), h0.max())))
+    return render_terrain(world.terrain, path, title=title, world=world, **kwargs)

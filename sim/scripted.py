@@ -18,10 +18,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from executive.errors import KinematicsError
+from base.errors import KinematicsError
+from base.geometry import Pose2D, rectangle
 from sim.terrain import Terrain
-from skills.catalogue import JOINTS, MachineModel
-from skills.geometry import Pose2D
+from sim.truck import TruckSpec
+from sim.world import World
+from skills.catalogue import JOINTS, MachineModel, get_machine
 from skills.kinematics import inverse, planar_inverse
 from skills.machine import JointTrajectory
 
@@ -256,10 +258,6 @@ def demo_world(
 ) -> tuple[Any, Any, Any]:
     """A ``site_m`` square site: excavator at the origin facing +x, a 6 x 6 x 1 m pile ahead,
     a 20 t tipper to its right. Returns (world, machine, truck)."""
-    from sim.truck import TruckSpec
-    from sim.world import World
-    from skills.catalogue import get_machine
-    from skills.geometry import rectangle
 
     model = get_machine(machine)
     half = site_m / 2.0

@@ -12,18 +12,17 @@ import hashlib
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from executive.errors import SimulationError
+from base.errors import SimulationError
+from base.geometry import Pose2D, points_in_polygon, wrap_angles
 from sim import soil_ops
-from skills.geometry import Pose2D, points_in_polygon, wrap_angles
 
 if TYPE_CHECKING:
-    from skills.regions import LocalRegion
+    from base.regions import LocalRegion
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -448,19 +447,6 @@ class Terrain:
     def digest(self) -> str:
         """SHA-256 of the heights (bit-exact comparisons of runs)."""
         return hashlib.sha256(np.ascontiguousarray(self.heights).tobytes()).hexdigest()
-
-    def render(
-        self,
-        path: str | Path,
-        *,
-        title: str | None = None,
-        polygons: Sequence[ArrayLike] = (),
-        **kwargs: object,
-    ) -> Path:
-        """Colour-mapped, hill-shaded heightmap with a scale bar, to PNG (see ``sim.render``)."""
-        from sim.render import render_terrain
-
-        return render_terrain(self, path, title=title, polygons=polygons, **kwargs)  # type: ignore[arg-type]
 
 
 def deposit_cone(

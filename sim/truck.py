@@ -14,8 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from executive.errors import SimulationError
-from skills.geometry import Pose2D
+from base.errors import SimulationError
+from base.geometry import Pose2D
+from sim.terrain import deposit_cone
 from skills.machine import TruckBed
 
 FloatArray = NDArray[np.float64]
@@ -234,7 +235,6 @@ class SimTruck:
 
     def deposit(self, x: float, y: float, volume_m3: float, repose_deg: float) -> float:
         """Dump ``volume_m3`` at map point (x, y) over the bed; returns the volume added."""
-        from sim.terrain import deposit_cone
 
         lx, ly = self.bed_local(x, y)
         hl, hw = self.spec.bed_length_m / 2, self.spec.bed_width_m / 2

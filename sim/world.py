@@ -13,10 +13,10 @@ import hashlib
 import json
 import math
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any
 
-from executive.errors import SimulationError
+from base.errors import SimulationError
+from base.geometry import FloatArray, Pose2D
 from sim.arm import ArmParams
 from sim.base import BaseParams
 from sim.lidar import LidarConfig, PendingScans
@@ -24,8 +24,9 @@ from sim.machine import SimMachine, TrackerFactory
 from sim.sensors import RtkConfig
 from sim.terrain import Terrain
 from sim.truck import SimTruck, TruckSpec
-from skills.catalogue import MachineModel
-from skills.geometry import Pose2D
+from skills.controllers import PurePursuitTracker
+from skills.kinematics import inverse
+from skills.machine_model import JOINTS, MachineModel, model_to_dict
 
 
 @dataclass(frozen=True)
@@ -119,8 +120,6 @@ class World:
             raise SimulationError(f"there is already a machine or truck called '{id}'")
         self._check_pose(pose, self.footprint_margin_m(model), f"excavator '{id}'")
         if tracker_factory is None:
-            from skills.controllers import PurePursuitTracker
-
             tracker_factory = PurePursuitTracker
         q0 = carry_pose(model) if joints_rad is None else tuple(float(v) for v in joints_rad)
         _check_joints(model, q0, id)
@@ -271,6 +270,13 @@ class World:
 
     # -- identity, checkpoints, pictures --------------------------------------------------------
 
+    @property
+    def initial_heights(self) -> FloatArray:
+        """The terrain's heights when the world was made (read-only view)."""
+        view = self._initial_terrain.view()
+        view.flags.writeable = False
+        return view
+
     def fingerprint(self) -> str:
         """Hash of the scenario: initial terrain, seed, soil, rates, machines and trucks added."""
         h = hashlib.sha256()
@@ -291,54 +297,9 @@ class World:
         h.update(json.dumps(meta, sort_keys=True, default=repr).encode())
         return h.hexdigest()[:32]
 
-    def save_checkpoint(self, path: str | Path) -> Path:
-        from sim.checkpoint import save
-
-        return save(self, Path(path))
-
-    @classmethod
-    def load_checkpoint(
-        cls,
-        path: str | Path,
-        *,
-        expected_fingerprint: str | None = None,
-        tracker_factory: TrackerFactory | None = None,
-    ) -> World:
-        """Rebuild a world from a checkpoint file alone (machine models travel in the file).
-
-        Trackers: ``tracker_factory`` if given, else the factory recorded in the file when it is
-        importable (a module-level class or function), else the pure-pursuit tracker.
-        """
-        from sim.checkpoint import load
-
-        return load(
-            Path(path), expected_fingerprint=expected_fingerprint, tracker_factory=tracker_factory
-        )
-
-    def restore_checkpoint(self, path: str | Path) -> None:
-        """Put this world back to a checkpoint of the same scenario (else ``SimulationError``,
-        and nothing changes)."""
-        from sim.checkpoint import restore_into
-
-        restore_into(self, Path(path))
-
-    def render(self, path: str | Path, *, title: str | None = None, **kwargs: Any) -> Path:
-        """The terrain with trucks (bed loads) and excavators, to PNG.
-
-        The colour scale spans the initial and the current heights, so pictures of one run
-        taken at different times compare directly.
-        """
-        from sim.render import render_terrain
-
-        h = self.terrain.heights
-        kwargs.setdefault("vmin", float(min(h.min(), self._initial_terrain.min())))
-        kwargs.setdefault("vmax", float(max(h.max(), self._initial_terrain.max())))
-        return render_terrain(self.terrain, path, title=title, world=self, **kwargs)
-
 
 def carry_pose(model: MachineModel) -> tuple[float, float, float, float]:
     """Bucket curled level, teeth about 1 m above the ground at the near edge of the band."""
-    from skills.kinematics import inverse
 
     r = model.r_min_m
     for z in (1.0, 1.5, 0.5, 2.0):
@@ -351,8 +312,6 @@ def carry_pose(model: MachineModel) -> tuple[float, float, float, float]:
 
 
 def _check_joints(model: MachineModel, q: tuple[float, ...], id: str) -> None:
-    from skills.catalogue import JOINTS
-
     if len(q) != 4 or not all(math.isfinite(v) for v in q):
         raise SimulationError(f"excavator '{id}': joints_rad must be 4 finite angles, got {q}")
     for name, v in zip(JOINTS, q, strict=True):
@@ -366,8 +325,6 @@ def _check_joints(model: MachineModel, q: tuple[float, ...], id: str) -> None:
 
 
 def _model_key(model: MachineModel) -> dict[str, Any]:
-    from sim.checkpoint import model_to_dict
-
     return model_to_dict(model)
 
 

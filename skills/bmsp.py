@@ -20,10 +20,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from executive.errors import InputError, PlanningError
+from base.errors import InputError, PlanningError
+from base.geometry import Pose2D, wrap_angle
 from skills.catalogue import MachineModel
 from skills.curves import motion_reverse
-from skills.geometry import Pose2D, wrap_angle
 from skills.hybrid_astar import PlannedPath, hybrid_astar
 from skills.machine import BasePath
 from skills.occupancy import OccupancyGrid, OccupancyStats, occupancy_from_points

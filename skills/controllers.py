@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from skills.catalogue import MachineModel
-from skills.geometry import Pose2D, wrap_angle
+from base.geometry import Pose2D, wrap_angle
+from skills.catalogue import JOINTS, MachineModel
 from skills.machine import BasePath, TrackCommand
 
 # -- PID ----------------------------------------------------------------------------------------
@@ -163,7 +163,6 @@ class ValveTable:
 
 def joint_tables(model: MachineModel, **kwargs: float) -> tuple[ValveTable, ...]:
     """One progressive ``ValveTable`` per arm joint, full flow at the joint's rate limit."""
-    from skills.catalogue import JOINTS
 
     return tuple(
         ValveTable.progressive(model.joint(n).rate_rad_s, **kwargs)  # type: ignore[arg-type]

@@ -18,10 +18,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from executive.errors import PlanningError
-from skills.geometry import FloatArray, Pose2D
+from base.errors import PlanningError
+from base.geometry import FloatArray, Pose2D
+from base.regions import LocalRegion
 from skills.machine import PointCloud
-from skills.regions import LocalRegion
 
 Reduce = Literal["max", "mean"]
 Fill = Literal["max", "min", "mean", "repose", "none"]

@@ -24,9 +24,9 @@ from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from executive.errors import InputError, PlanningError
+from base.errors import InputError, PlanningError
+from base.geometry import Pose2D
 from skills.curves import Curves
-from skills.geometry import Pose2D
 from skills.occupancy import OccupancyGrid
 
 FloatArray = NDArray[np.float64]

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from executive.errors import KinematicsError
-from skills.catalogue import JOINTS, MachineModel
+from base.errors import KinematicsError
+from skills.machine_model import JOINTS, MachineModel
 
 FloatArray = NDArray[np.float64]
 

@@ -1,6 +1,6 @@
 """The one machine port: every skill talks to an excavator only through ``Machine``.
 
-The simulator (``sim.machine.SimMachine``) and the ROS 2 adapter (``executive.ros``) both
+The simulator (``sim.machine.SimMachine``) and the ROS 2 adapter (``app.ros``) both
 implement it, so the same tree runs on either. Frames follow REP-103/105: ``map`` for the site,
 ``base_link`` at the swing axis on the ground (x forward, z up); radians and metres inside.
 """
@@ -15,8 +15,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
+from base.geometry import Pose2D
 from skills.catalogue import JOINTS, MachineModel
-from skills.geometry import Pose2D
 
 
 class HandleStatus(str, Enum):

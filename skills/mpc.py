@@ -23,9 +23,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from executive.errors import InputError
+from base.errors import InputError
+from base.geometry import Pose2D, wrap_angle
 from skills.catalogue import MachineModel
-from skills.geometry import Pose2D, wrap_angle
+from skills.machine import TrackCommand
 
 FloatArray = NDArray[np.float64]
 
@@ -339,8 +340,6 @@ class MPCTracker:
         self.solve_times_s = []
 
     def command(self, pose: Pose2D, v_m_s: float, omega_rad_s: float, t_s: float) -> Any:
-        from skills.machine import TrackCommand
-
         if self.path is None:
             return TrackCommand(0.0, 0.0, failure="tracker has no path: call reset(path) first")
         if self.finished:

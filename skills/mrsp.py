@@ -24,14 +24,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from executive.errors import PlanningError
-from executive.tasks import DumpMode, DumpSpec, EndCondition
+from base.errors import PlanningError
+from base.geometry import FloatArray
+from base.regions import LocalRegion
+from base.tasks import DumpMode, DumpSpec, EndCondition
 from skills.catalogue import MachineModel
-from skills.geometry import FloatArray
 from skills.heightmap import Fill, LocalHeightmap, finite_points
 from skills.kinematics import planar_inverse
 from skills.machine import BasePose, PointCloud, TruckBed
-from skills.regions import LocalRegion
 
 # Bucket pitch (map frame, pin->teeth above horizontal) while the teeth enter the soil, while
 # they drag towards the base, and curled level at the end so nothing leaks (paper 4.1.2).

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
-from executive.errors import InputError, PlanningError
+from base.errors import InputError, PlanningError
 
 BoolGrid = NDArray[np.bool_]
 FloatArray = NDArray[np.float64]

@@ -16,9 +16,9 @@ import time
 
 import numpy as np
 
-from executive.errors import InputError, PlanningError
+from base.errors import InputError, PlanningError
+from base.geometry import Pose2D
 from skills.curves import Curves, motion_reverse, ompl_modules
-from skills.geometry import Pose2D
 from skills.hybrid_astar import PlannedPath, _check_endpoints
 from skills.occupancy import OccupancyGrid
 

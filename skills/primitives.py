@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from executive.errors import KinematicsError, PlanningError
+from base.errors import KinematicsError, PlanningError
+from base.geometry import FloatArray
 from skills.catalogue import JOINTS, MachineModel
-from skills.geometry import FloatArray
 from skills.kinematics import forward, planar_forward, planar_inverse
 from skills.machine import BasePose, JointTrajectory
 from skills.mrsp import (

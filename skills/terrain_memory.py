@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from skills.geometry import points_in_convex
+from base.geometry import points_in_convex
 
 FloatArray = NDArray[np.float64]
 # LiDAR noise a carved cell may read above its carve

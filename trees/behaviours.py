@@ -1,7 +1,7 @@
 """digsite's leaves: the paper's sub-task planners and motion primitives as py_trees behaviours.
 
 Every leaf follows the py_trees lifecycle: ``__init__`` takes its ports only, ``setup(context=)``
-receives the ``executive.context.ExcavatorContext`` (machine, plan, operator commands, records),
+receives the ``trees.context.ExcavatorContext`` (machine, plan, operator commands, records),
 ``initialise`` starts work on the machine, ``update`` polls and returns at once, ``terminate``
 cancels what still runs. Motion leaves also stop the machine when a ``PauseUnless`` guard
 pauses them and start again from where the machine is when it resumes. Ports and their types
@@ -16,10 +16,11 @@ from typing import Any
 import numpy as np
 from py_trees.common import Status
 
-from executive.errors import DigsiteError
-from executive.tasks import DumpMode
+from base.errors import DigsiteError
+from base.tasks import DumpMode
 from skills import bmsp, mrsp, primitives
 from skills.machine import Handle, HandleStatus, Observation
+from trees.context import CycleRecord
 from trees.leaf import Leaf
 from trees.ports import PortBinding
 
@@ -49,7 +50,7 @@ class ContextLeaf(Leaf):
         if ctx is None:
             raise RuntimeError(
                 f"{type(self).__name__} '{self.name}' needs setup(context=...) "
-                "with an executive.context.ExcavatorContext"
+                "with an trees.context.ExcavatorContext"
             )
         self.ctx = ctx
 
@@ -180,7 +181,6 @@ class FindAttackPoint(ContextLeaf):
             note = f"{sid}: {params.note}"
             if note not in self.ctx.records.notes:
                 self.ctx.records.notes.append(note)
-        from executive.context import CycleRecord
 
         self.ctx.cycle = CycleRecord(sid, obs.time_s, predicted_m3=params.predicted_volume_m3)
         self.ports.set("dig_params", params)

@@ -16,7 +16,7 @@ from trees.ports import (
     pointer_key,
     resolve_text,
 )
-from trees.specs import PortSpec, is_pointer
+from trees.specs import LiteralError, PortSpec, convert_literal, is_pointer, type_name
 
 
 @dataclass(frozen=True)
@@ -62,7 +62,6 @@ def bind_ports(
     literal_only: bool = False,
 ) -> BoundPorts:
     """Bind the attribute texts of one node to its declared ports (no exceptions: problems)."""
-    from trees.specs import LiteralError, convert_literal
 
     by_name = {p.name: p for p in ports}
     out = BoundPorts(raw=dict(texts))
@@ -82,8 +81,6 @@ def bind_ports(
             continue
         if port.default is not None:
             if port.default_is_pointer:
-                from trees.specs import LiteralError, convert_literal
-
                 _accept(
                     node_id,
                     port,
@@ -111,8 +108,6 @@ def bind_ports(
 
 
 def _tn(port: PortSpec) -> str:
-    from trees.specs import type_name
-
     return type_name(port.type)
 
 

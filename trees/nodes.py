@@ -40,7 +40,13 @@ from py_trees import decorators as pd
 
 from trees._base import Behaviour
 from trees.actions import Sleep
-from trees.controls import PauseUnless, RecoveryNode, RepeatUntil, ThresholdParallel
+from trees.controls import (
+    PauseUnless,
+    RecoveryNode,
+    RepeatUntil,
+    ThresholdParallel,
+    resolve_threshold,
+)
 from trees.decorators import Delay, Repeat, RetryUntilSuccessful, SubTreeNode, Timeout
 from trees.specs import LeafSpec, PortSpec, format_literal
 
@@ -98,8 +104,6 @@ def _at_least(port: str, lo: int, *, or_minus_one: bool = False) -> Check:
 
 
 def _parallel_check(params: dict[str, Any], n: int) -> str | None:
-    from trees.controls import resolve_threshold
-
     for port in ("success_count", "failure_count"):
         t = resolve_threshold(params.get(port, -1 if port == "success_count" else 1), n)
         if not 1 <= t <= n:

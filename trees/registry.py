@@ -14,8 +14,11 @@ from typing import Any
 from xml.sax.saxutils import escape, quoteattr
 
 from trees.binding import bind_ports, did_you_mean
+from trees.leaf import LeafStub
+from trees.leaves import DIGSITE_LEAVES
+from trees.nodes import BUILTIN_LEAVES, STANDARD
 from trees.ports import PortBinding, Scope
-from trees.specs import LeafSpec, PortSpec, format_literal, groot_type
+from trees.specs import LeafSpec, PortSpec, choices_of, format_literal, groot_type
 
 __all__ = ["REGISTRY", "LeafSpec", "PortBinding", "PortSpec", "SkillRegistry", "nodes_model_xml"]
 
@@ -30,7 +33,6 @@ class SkillRegistry:
 
     def register(self, spec: LeafSpec, *, replace: bool = False) -> LeafSpec:
         """Add a leaf; re-registering an ID is an error unless ``replace``."""
-        from trees.nodes import BUILTIN_LEAVES, STANDARD
 
         if spec.id in STANDARD or spec.id in BUILTIN_LEAVES:
             raise ValueError(f"'{spec.id}' is a standard BehaviorTree.CPP node; pick another ID")
@@ -78,8 +80,6 @@ class SkillRegistry:
         Port values are texts as in a tree file (``"{key}"``, ``"{=}"``, ``"0.5"``) or plain
         values (``0.5``, ``3``, ``True``), which are written as literals.
         """
-        from trees.leaf import LeafStub
-        from trees.nodes import BUILTIN_LEAVES
 
         spec = BUILTIN_LEAVES[leaf_id] if leaf_id in BUILTIN_LEAVES else self.get(leaf_id)
         texts = {k: v if isinstance(v, str) else format_literal(v) for k, v in ports.items()}
@@ -107,7 +107,6 @@ def _port_xml(port: PortSpec) -> str:
     if port.default is not None:
         attrs += f" default={quoteattr(format_literal(port.default))}"
     text = port.description
-    from trees.specs import choices_of
 
     choices = choices_of(port.type)
     if choices:
@@ -132,7 +131,6 @@ def model_entry_xml(
 
 def model_entries(registry: SkillRegistry) -> list[str]:
     """Model elements for every registered leaf and digsite's own (non-BT.CPP) controls."""
-    from trees.nodes import STANDARD
 
     entries: list[tuple[str, str, tuple[PortSpec, ...], str]]
     entries = [(s.kind, s.id, s.ports, s.description) for s in registry]
@@ -154,8 +152,6 @@ def nodes_model_xml(registry: SkillRegistry) -> str:
 
 
 def _default_registry() -> SkillRegistry:
-    from trees.leaves import DIGSITE_LEAVES
-
     return SkillRegistry(DIGSITE_LEAVES)
 
 

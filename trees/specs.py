@@ -15,6 +15,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from base.errors import RegistryError
+
 Direction = Literal["input", "output", "inout"]
 LeafKind = Literal["Action", "Condition"]
 # A port's type: a Python scalar type, "any", a tuple of allowed strings, or a str-valued Enum.
@@ -263,8 +265,6 @@ class LeafSpec:
         if callable(self.factory):
             return self.factory
         import importlib
-
-        from executive.errors import RegistryError
 
         module_name, _, attr = self.factory.partition(":")
         try:

@@ -12,10 +12,11 @@ import uuid
 from dataclasses import dataclass, field
 from typing import Any
 
-from executive.errors import TreeFileError
+from base.errors import RegistryError, TreeFileError
 from trees._base import Behaviour
 from trees.binding import bind_ports, did_you_mean
 from trees.decorators import SubTreeNode
+from trees.leaf import LeafStub
 from trees.nodes import BUILTIN_LEAVES, STANDARD, UNSUPPORTED, StandardNode
 from trees.ports import (
     Binding,
@@ -294,8 +295,6 @@ class Builder:
             client_name=name,
         )
         if self.instantiate or builtin:
-            from executive.errors import RegistryError
-
             factory: Any = spec.load_factory()
             node = factory(name=name, ports=binding)
             if not isinstance(node, Behaviour):
@@ -304,8 +303,6 @@ class Builder:
                     f"{type(node).__name__}, not a py_trees Behaviour"
                 )
         else:
-            from trees.leaf import LeafStub
-
             node = LeafStub(name=name, ports=binding)
         return self.added(node, el)
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from executive.errors import TreeFileError
+from base.errors import TreeFileError
 from trees.binding import did_you_mean
 from trees.xml_parse import XmlElement, read_xml
 

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import quoteattr
 
-from executive.errors import TreeExportError
+from base.errors import TreeExportError
 from trees._base import Behaviour
 from trees.decorators import SubTreeNode
 from trees.nodes import BUILTIN_LEAVES, STANDARD, NodeDescription, describe

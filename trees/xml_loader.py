@@ -13,7 +13,7 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
-from executive.errors import TreeFileError, TreeFileErrors
+from base.errors import TreeFileError, TreeFileErrors
 from trees._base import Behaviour
 from trees.binding import did_you_mean
 from trees.nodes import BUILTIN_LEAVES, STANDARD, UNSUPPORTED

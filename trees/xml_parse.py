@@ -16,7 +16,7 @@ from xml.sax.xmlreader import Locator
 import defusedxml.sax
 from defusedxml import DefusedXmlException
 
-from executive.errors import TreeFileError
+from base.errors import TreeFileError
 
 MAX_FILE_BYTES = 4_000_000
 MAX_DEPTH = 200

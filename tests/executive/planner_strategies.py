@@ -7,7 +7,7 @@ import math
 
 from hypothesis import strategies as st
 
-from executive.tasks import DumpMode, DumpSpec, EndCondition, Task, TaskKind, Zone
+from base.tasks import DumpMode, DumpSpec, EndCondition, Task, Zone
 from skills.catalogue import MachineModel, load_catalogue
 from skills.kinematics import reach_interval
 
@@ -69,7 +69,7 @@ def trench_tasks(draw: st.DrawFn, model: MachineModel) -> Task:
     length = draw(st.floats(0.5, 60.0))
     depth = draw(st.floats(0.3, model.typical_dig_depth_m))
     return Task(
-        TaskKind.TRENCH,
+        "trench",
         "t",
         model.name,
         _zone(draw, length, width),
@@ -82,7 +82,7 @@ def trench_tasks(draw: st.DrawFn, model: MachineModel) -> Task:
 
 @st.composite
 def pile_tasks(draw: st.DrawFn, model: MachineModel, *, large: bool) -> Task:
-    from executive.planner import column_limits
+    from executive.kinds.pile import column_limits
 
     limit = column_limits(model).width_m
     width = draw(st.floats(limit * 1.01, limit * 4.0) if large else st.floats(0.5, limit))
@@ -91,7 +91,7 @@ def pile_tasks(draw: st.DrawFn, model: MachineModel, *, large: bool) -> Task:
     layer = draw(st.none() | st.floats(0.15, 0.6))
     sectors = draw(st.none() | st.integers(1, 6))
     return Task(
-        TaskKind.PILE,
+        "pile",
         "p",
         model.name,
         _zone(draw, length, width),

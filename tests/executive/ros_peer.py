@@ -19,12 +19,12 @@ import sys
 
 import numpy as np
 
-from executive.ros import conversions as cv
-from executive.ros.qos import QosKind
-from executive.ros.runtime import RosRuntime, publisher
-from executive.ros.sim_node import CmdVelTracker, SimNode
+from app.ros import conversions as cv
+from app.ros.qos import QosKind
+from app.ros.runtime import RosRuntime, publisher
+from app.ros.sim_node import CmdVelTracker, SimNode
+from base.geometry import Pose2D
 from skills.catalogue import JOINTS, MachineModel, get_machine
-from skills.geometry import Pose2D
 from skills.machine import (
     BasePath,
     BasePose,

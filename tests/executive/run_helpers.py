@@ -44,7 +44,7 @@ def tiny_pile(
 
 def digsite(*args: str, **kw) -> subprocess.Popen:
     """``digsite ARGS`` in a child process (the CLI as a user runs it)."""
-    return subprocess.Popen([sys.executable, "-m", "executive.cli", *args], text=True, **kw)
+    return subprocess.Popen([sys.executable, "-m", "app.cli", *args], text=True, **kw)
 
 
 def free_udp_port() -> int:

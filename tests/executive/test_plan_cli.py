@@ -9,15 +9,13 @@ import sys
 from hypothesis import given
 from hypothesis import strategies as st
 
-from executive.plan import Plan
+from base.plan import Plan
 from executive.planner import plan_task
 from tests.executive.planner_strategies import machines, pile_tasks, trench_tasks
 
 
 def _cli(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "executive.cli", *args], capture_output=True, text=True
-    )
+    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True)
 
 
 def test_plan_json_has_the_documented_fields(tmp_path):

@@ -10,10 +10,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from executive.plan import Plan, RouteKind, SegmentKind
+from base.geometry import points_in_convex
+from base.plan import Plan, RouteKind, SegmentKind
+from executive.kinds import load_task
 from executive.planner import plan_task
-from executive.tasks import TaskKind, load_task
-from skills.geometry import points_in_convex
 from tests.executive.planner_strategies import machines, pile_tasks, trench_tasks
 
 TOL = 1e-6
@@ -111,7 +111,7 @@ def test_pile_geometry(data):
     model = data.draw(machines())
     task = data.draw(pile_tasks(model, large=False))
     plan = plan_task(task, model)
-    assert plan.task.kind is TaskKind.PILE
+    assert plan.task.kind == "pile"
     check_common(plan, task, model)
     check_columns(plan, task, model)
 
@@ -121,7 +121,7 @@ def test_large_pile_geometry(data):
     model = data.draw(machines())
     task = data.draw(pile_tasks(model, large=True))
     plan = plan_task(task, model)
-    assert plan.task.kind is TaskKind.LARGE_PILE and plan.task.columns >= 2
+    assert plan.task.kind == "large_pile" and plan.task.columns >= 2
     check_common(plan, task, model)
     check_columns(plan, task, model)
     transit = [rp for rp in plan.route_points if rp.kind is RouteKind.TRANSIT]

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from executive.errors import InputError
-from executive.recording import Recorder
-from executive.ros import conversions as cv
-from skills.geometry import Pose2D
+from app.recording import Recorder
+from app.ros import conversions as cv
+from base.errors import InputError
+from base.geometry import Pose2D
 from skills.machine import (
     BasePath,
     BasePose,
@@ -31,7 +31,7 @@ HEIGHTS = RNG.normal(size=(20, 30))
 
 @pytest.fixture(scope="module")
 def plan():
-    from executive.commands.plan import make_plan
+    from app.commands.plan import make_plan
 
     return make_plan("examples/paper_trench.yaml", None, [])
 
@@ -191,8 +191,8 @@ def test_schema_text_matches_the_installed_jazzy_definitions():
     """The embedded texts are the ones the ros-jazzy wheels ship (regenerate if this fails)."""
     import sys
 
-    from executive.ros_msgs import msg_text
-    from executive.ros_msgs.definitions import MSG_TEXT
+    from app.ros_msgs import msg_text
+    from app.ros_msgs.definitions import MSG_TEXT
 
     share = Path(sys.prefix) / "share"
     for name in MSG_TEXT:
@@ -206,7 +206,7 @@ def test_recorder_wants_an_mcap_path(tmp_path):
 
 
 def test_replay_prints_topics_and_redraws_the_report(recording, tmp_path, capsys):
-    from executive.cli import main
+    from app.cli import main
 
     assert main(["replay", str(recording), "--json", "--report", str(tmp_path / "r")]) == 0
     out = capsys.readouterr().out
@@ -219,7 +219,7 @@ def test_replay_prints_topics_and_redraws_the_report(recording, tmp_path, capsys
 
 
 def test_replay_of_a_missing_or_foreign_file_is_a_clear_error(tmp_path, capsys):
-    from executive.cli import main
+    from app.cli import main
 
     assert main(["replay", str(tmp_path / "none.mcap")]) == 2
     (tmp_path / "x.mcap").write_bytes(b"not an mcap file")
@@ -252,7 +252,7 @@ def test_cloud_period_thins_recorded_scans(tmp_path):
 def test_foxglove_layout_uses_the_recorded_topics():
     import re
 
-    from executive.ros.topics import EXCAVATOR_TOPICS
+    from app.ros.topics import EXCAVATOR_TOPICS
 
     layout = json.loads((Path(__file__).parents[2] / "docs" / "foxglove-layout.json").read_text())
     panels = layout["configById"]

@@ -8,9 +8,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
 
-from executive.errors import LinkError
-from executive.ros import conversions as cv
-from executive.ros.cdr import decode_trajectory, encode_trajectory
+from app.ros import conversions as cv
+from app.ros.cdr import decode_trajectory, encode_trajectory
+from base.errors import LinkError
 
 TYPE = "trajectory_msgs/msg/JointTrajectory"
 

@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from executive.cli import main
+from app.cli import main
 
 
 @pytest.mark.parametrize(
@@ -75,9 +75,9 @@ def test_serve_sim_serves_a_world_until_stopped(monkeypatch):
     import threading
     from types import SimpleNamespace
 
-    from executive.commands.ros import serve_sim
-    from executive.ros.machine import RosMachine
-    from executive.ros.runtime import RosRuntime
+    from app.commands.ros import serve_sim
+    from app.ros.machine import RosMachine
+    from app.ros.runtime import RosRuntime
     from skills.catalogue import get_machine
     from tests.executive.ros_peer import KinematicMachine
 

@@ -1,4 +1,4 @@
-"""Round trips through ``executive.ros.conversions``, in plain form and as real rclpy messages."""
+"""Round trips through ``app.ros.conversions``, in plain form and as real rclpy messages."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from executive.errors import LinkError
-from executive.ros import conversions as cv
-from skills.geometry import Pose2D
+from app.ros import conversions as cv
+from base.errors import LinkError
+from base.geometry import Pose2D
 from skills.machine import BasePath, BasePose, JointState, JointTrajectory, TruckBed
 
 angles = st.floats(-3.1, 3.1)
@@ -268,7 +268,7 @@ def test_truck_bed_round_trip():
 
 @pytest.fixture(scope="module")
 def plan():
-    from executive.commands.plan import make_plan
+    from app.commands.plan import make_plan
 
     return make_plan("examples/paper_trench.yaml", None, [])
 

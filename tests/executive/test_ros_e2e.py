@@ -45,8 +45,8 @@ class _Listener:
     """The test's own participant: what the executive and the fleet publish."""
 
     def __init__(self, ros) -> None:
-        from executive.ros.qos import QosKind
-        from executive.ros.runtime import subscription
+        from app.ros.qos import QosKind
+        from app.ros.runtime import subscription
 
         self.got: dict[str, list] = {"xml": [], "markers": [], "status": [], "bed": []}
         for key, topic, kind, qos in (
@@ -65,7 +65,7 @@ class _Listener:
 
 @pytest.mark.timeout(240)
 def test_sim_fleet_and_executive_nodes_finish_a_task_over_dds(tmp_path, monkeypatch):
-    from executive.ros.runtime import RosRuntime
+    from app.ros.runtime import RosRuntime
 
     task = tiny_pile(tmp_path, truck=True, at_route_point=True)
     site = tiny_site(tmp_path, task)

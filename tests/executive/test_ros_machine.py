@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from executive.errors import LinkError
-from executive.ros.machine import RosMachine, RosMachineConfig
-from executive.ros.qos import QosKind
-from executive.ros.runtime import RosRuntime, subscription
+from app.ros.machine import RosMachine, RosMachineConfig
+from app.ros.qos import QosKind
+from app.ros.runtime import RosRuntime, subscription
+from base.errors import LinkError
 from skills.catalogue import get_machine
 from skills.machine import BasePath, HandleStatus, JointTrajectory
 

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from executive.ros.machine import RosMachine
-from executive.ros.runtime import RosRuntime
+from app.ros.machine import RosMachine
+from app.ros.runtime import RosRuntime
 from skills.catalogue import get_machine
 from skills.machine import BasePath, HandleStatus, JointTrajectory
 

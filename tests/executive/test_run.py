@@ -19,7 +19,7 @@ TREE = Path(__file__).resolve().parents[2] / "trees" / "library" / "pile.xml"
 
 def digsite(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "executive.cli", *args],
+        [sys.executable, "-m", "app.cli", *args],
         capture_output=True,
         text=True,
         timeout=timeout,
@@ -74,7 +74,7 @@ def test_sigkill_then_resume_gives_the_same_result(reference, tmp_path):
         [
             sys.executable,
             "-m",
-            "executive.cli",
+            "app.cli",
             "run",
             str(TASK),
             "--seed",

@@ -12,13 +12,13 @@ from pathlib import Path
 
 import pytest
 
-from executive.errors import InputError
+from base.errors import InputError
 from executive.journal import Journal
 from tests.executive.run_helpers import digsite, free_udp_port, tiny_pile
 
 GCS = Path(__file__).with_name("gcs_peer.py")
 ACCEPTED, DENIED = 0, 2
-PAUSED = 2  # fleet.mavlink.VehicleMode.PAUSED.code
+PAUSED = 2  # app.mavlink.VehicleMode.PAUSED.code
 
 
 def _run_with_station(
@@ -98,8 +98,8 @@ def test_under_signing_unsigned_commands_are_refused_and_a_signed_estop_stops(tm
 
 
 def test_bad_mavlink_options_are_input_errors(tmp_path):
-    from executive.commands.run import register  # noqa: F401  (the flags exist)
-    from executive.observers.options import parse_origin, read_signing_key
+    from app.commands.run import register  # noqa: F401  (the flags exist)
+    from app.observers.options import parse_origin, read_signing_key
 
     with pytest.raises(InputError, match="--mavlink-origin"):
         parse_origin("47.3,north")

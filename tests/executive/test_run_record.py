@@ -101,7 +101,7 @@ def test_tree_xml_markers_trucks_and_kpis(recorded, messages):
 
 
 def test_terrain_snapshots_show_the_pile_removed(recorded, messages):
-    from executive.ros.conversions import grid_from_cloud
+    from app.ros.conversions import grid_from_cloud
 
     _, summary = recorded
     snaps = messages["/site/terrain"]
@@ -151,7 +151,7 @@ def test_replay_prints_counts_and_redraws_the_report(recorded, messages, tmp_pat
 
 
 def test_the_cycles_fills_come_back_from_the_recording(recorded):
-    from executive.commands.replay import recorded_cycles
+    from app.commands.replay import recorded_cycles
     from skills.catalogue import get_machine
 
     tmp, summary = recorded

@@ -10,8 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from executive.errors import TaskFileError
-from executive.tasks import DumpMode, EndMode, TaskKind, load_task, parse_task_text
+from base.errors import TaskFileError
+from base.tasks import DumpMode, EndMode
+from executive.kinds import load_task, parse_task_text
 
 PILE = textwrap.dedent("""\
     kind: pile
@@ -33,13 +34,13 @@ PILE = textwrap.dedent("""\
 
 def test_examples_parse():
     for name, kind in (
-        ("paper_trench", TaskKind.TRENCH),
-        ("paper_pile", TaskKind.PILE),
-        ("paper_large_pile", TaskKind.PILE),
-        ("paper_large_pile_sim", TaskKind.LARGE_PILE),
+        ("paper_trench", "trench"),
+        ("paper_pile", "pile"),
+        ("paper_large_pile", "pile"),
+        ("paper_large_pile_sim", "large_pile"),
     ):
         task = load_task(f"examples/{name}.yaml")
-        assert task.kind is kind
+        assert task.kind == kind
 
 
 def test_pile_corner_convention():
@@ -61,7 +62,7 @@ def test_pile_corner_convention():
         (("  width_m: 5.6\n", ""), "zone", "missing required field 'zone.width_m'"),
         (("mode: truck", "mode: lorry"), "dump.mode", "valid: fixed, floating, truck"),
         (("mode: regular", "mode: strict"), "end_condition.mode", "rigid, regular, loose"),
-        (("kind: pile", "kind: heap"), "kind", "valid: trench, pile, large_pile"),
+        (("kind: pile", "kind: heap"), "kind", "valid: large_pile, pile, trench"),
         (("material_top_m: 0.5", "material_top_m: -0.5"), "material_top_m", "above the goal"),
         (("corner_m: [0.0, -2.8]", "corner_m: [0.0]"), "zone.corner_m", "list of 2 numbers"),
     ],
@@ -95,7 +96,7 @@ TRENCH_TEXT = Path("examples/paper_trench.yaml").read_text()
 
 def _cli(*args, cwd=None):
     return subprocess.run(
-        [sys.executable, "-m", "executive.cli", *args], capture_output=True, text=True, cwd=cwd
+        [sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, cwd=cwd
     )
 
 

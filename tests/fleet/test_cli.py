@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from executive.cli import main
+from app.cli import main
 from tests.fleet.conftest import EXAMPLES, REPO, base_site, write_site
 
 KEYS = {
@@ -33,7 +33,7 @@ def test_simulate_json_prints_only_the_kpis(tmp_path: Path) -> None:
         [
             sys.executable,
             "-m",
-            "executive.cli",
+            "app.cli",
             "fleet",
             "simulate",
             str(EXAMPLES / "site_default.yaml"),

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from executive.errors import DigsiteError
+from base.errors import DigsiteError
 from fleet.coordinator import Coordinator
 from fleet.dispatch import POLICIES
 from fleet.invariants import check_schedule
@@ -26,7 +26,7 @@ from tests.fleet.conftest import base_site, write_site
 @pytest.fixture(scope="module")
 def sites(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Site]:
     """One parsed site per policy (built once; hypothesis varies seed and fleet size)."""
-    from fleet.site import load_site
+    from fleet.site_parse import load_site
 
     d = tmp_path_factory.mktemp("sites")
     (d / "tree.xml").write_text("<root/>\n", encoding="utf-8")
@@ -105,7 +105,7 @@ def test_fixed_sends_each_truck_home(sites: dict[str, Site]) -> None:
 def _fault_site(
     sites: dict[str, Site], policy: str, faults: list[dict], tmp: Path, trucks: int = 6
 ) -> Site:
-    from fleet.site import load_site
+    from fleet.site_parse import load_site
 
     data = base_site(policy=policy, trucks=trucks, shift_h=0.5)
     data["faults"] = faults
@@ -238,7 +238,7 @@ def test_road_block_without_a_way_round_holds_the_trucks(
 
 
 def test_material_runs_out_and_trucks_go_elsewhere(tmp_path: Path) -> None:
-    from fleet.site import load_site
+    from fleet.site_parse import load_site
 
     data = base_site(trucks=4)
     data["excavators"][0]["loading"]["material_bank_m3"] = 100.0

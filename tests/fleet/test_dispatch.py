@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from executive.errors import InputError
+from base.errors import InputError
 from fleet.dispatch import (
     POLICIES,
     DispatchState,

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from executive.observers.fleet import PausableLoader
+from app.observers.fleet import PausableLoader
 from fleet.loading import PassEvent
 from tests.executive.run_helpers import digsite, free_udp_port
 

@@ -17,15 +17,15 @@ from typing import Any
 import pytest
 import yaml
 
-from executive.errors import SiteFileError
+from base.errors import SiteFileError
+from base.geometry import Pose2D
 from fleet.full import FullOptions, FullRun
 from fleet.full_loader import StandRule
 from fleet.full_report import simulate_full
 from fleet.invariants import check_schedule
 from fleet.loading import Loader
 from fleet.schedule import CycleStatus
-from fleet.site import load_site
-from skills.geometry import Pose2D
+from fleet.site_parse import load_site
 
 RES_M = 0.2  # coarse terrain keeps the tests fast; the MRSP works at it
 
@@ -279,7 +279,7 @@ def test_a_tree_without_a_task_is_refused(tmp_path: Path) -> None:
 def test_cli_full_mode_prints_the_kpis(tmp_path: Path) -> None:
     site = small_site(tmp_path / "site", shift_s=600.0)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "executive.cli", "fleet", "simulate", str(site), "--mode"]
+    cmd = [sys.executable, "-m", "app.cli", "fleet", "simulate", str(site), "--mode"]
     cmd += ["full", "--hours", "0.02", "--resolution", "0.2", "--out", str(out), "--json"]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
@@ -293,7 +293,7 @@ def test_cli_full_mode_prints_the_kpis(tmp_path: Path) -> None:
 def test_demo_runs_the_default_site_in_the_full_fidelity(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from executive.cli import main
+    from app.cli import main
 
     assert main(["demo", "--out", str(tmp_path), "--hours", "0.005", "--no-plans"]) == 0
     kpis = json.loads((tmp_path / "kpis.json").read_text())

@@ -14,7 +14,7 @@ from fleet.site import Site
 
 @pytest.fixture(scope="module")
 def good(tmp_path_factory: pytest.TempPathFactory) -> tuple[Schedule, Site]:
-    from fleet.site import load_site
+    from fleet.site_parse import load_site
     from tests.fleet.conftest import base_site, write_site
 
     d = tmp_path_factory.mktemp("inv")

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from base.geometry import Pose2D
 from fleet.distributions import DistKind, Distribution, fixed
 from fleet.loading import (
     Loader,
@@ -19,7 +20,6 @@ from fleet.loading import (
     plan_pass_bank_m3,
 )
 from fleet.site import Bed, Soil, StopPoint, TruckType
-from skills.geometry import Pose2D
 
 SOIL = Soil(1.8, 0.25)
 

@@ -16,8 +16,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from executive.errors import InputError
-from fleet.mavlink import (
+from app.mavlink import (
     Command,
     MavlinkBridge,
     VehicleMode,
@@ -27,6 +26,7 @@ from fleet.mavlink import (
     geodetic_to_enu,
     global_position_fields,
 )
+from base.errors import InputError
 
 GCS = Path(__file__).with_name("mavlink_gcs.py")
 ORIGIN = (47.3977, 8.5456, 488.0)  # site origin: lat, lon (deg), altitude (m)

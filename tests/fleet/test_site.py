@@ -9,9 +9,10 @@ from typing import Any
 
 import pytest
 
-from executive.errors import SiteFileError, TaskFileError
+from base.errors import SiteFileError, TaskFileError
 from fleet.distributions import DistKind
-from fleet.site import Bed, FaultKind, HaulModel, load_site
+from fleet.site import Bed, FaultKind, HaulModel
+from fleet.site_parse import load_site
 from tests.fleet.conftest import EXAMPLES, base_site, write_site
 
 

@@ -14,13 +14,14 @@ from pathlib import Path
 import pytest
 from defusedxml import ElementTree
 
-from executive.errors import SimulationError
+from base.errors import SimulationError
 from fleet.invariants import check_schedule
 from fleet.report import schedule_csv
 from fleet.roads import sumo_binary
 from fleet.schedule import Schedule
 from fleet.simulate import run_shift, schedule_loaders, simulate
-from fleet.site import Site, load_site
+from fleet.site import Site
+from fleet.site_parse import load_site
 from fleet.sumo import SumoTravel, write_sumo_inputs
 from tests.fleet.conftest import base_site, write_site
 

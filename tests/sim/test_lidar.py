@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from executive.errors import SimulationError
+from base.errors import SimulationError
+from base.geometry import Pose2D, rectangle
 from sim.lidar import LidarConfig, SurfaceSampler, scan, sensor_rotation
 from sim.terrain import Terrain
 from sim.truck import SimTruck, TruckSpec
 from sim.world import World
-from skills.geometry import Pose2D, rectangle
 
 ORIGIN = (0.0, 0.0, 4.0)
 

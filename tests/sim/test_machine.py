@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from executive.errors import SimulationError
+from base.errors import SimulationError
+from base.geometry import Pose2D
 from sim.scripted import joint_move, run_cycle
 from sim.terrain import Terrain
 from sim.world import World
-from skills.geometry import Pose2D
 from skills.machine import BasePath, HandleStatus, JointTrajectory, Machine
 
 

@@ -9,10 +9,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from executive.errors import SimulationError
+from base.errors import SimulationError
+from base.geometry import Pose2D, rectangle
+from base.regions import LocalRegion, RegionShape
+from sim.render import render_terrain
 from sim.terrain import Terrain
-from skills.geometry import Pose2D, rectangle
-from skills.regions import LocalRegion, RegionShape
 
 RES = 0.1
 
@@ -239,7 +240,9 @@ def test_render_writes_a_png(tmp_path) -> None:
 
     t = flat(20.0, 10.0)
     t.add_pile(rectangle((10.0, 5.0), 0.3, 6.0, 4.0), 1.0, side_slope_deg=30)
-    out = t.render(tmp_path / "t.png", title="pile", polygons=[rectangle((10, 5), 0, 8, 6)])
+    out = render_terrain(
+        t, tmp_path / "t.png", title="pile", polygons=[rectangle((10, 5), 0, 8, 6)]
+    )
     img = mpimg.imread(out)
     assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 300
     assert float(img[..., :3].std()) > 0.05, "not a blank picture"

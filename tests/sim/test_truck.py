@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from executive.errors import SimulationError
+from base.errors import SimulationError
+from base.geometry import Pose2D
 from sim.truck import SimTruck, TruckSpec
-from skills.geometry import Pose2D
 
 
 def test_spec_is_validated() -> None:

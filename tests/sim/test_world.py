@@ -5,11 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from executive.errors import SimulationError
+from base.errors import SimulationError
+from base.geometry import Pose2D
+from sim.checkpoint import load, restore_into, save
+from sim.render import render_world
 from sim.scripted import cycle_trajectory, demo_world, run_cycle
 from sim.truck import TruckSpec
 from sim.world import SoilParams, World
-from skills.geometry import Pose2D
 from skills.machine import HandleStatus
 
 
@@ -36,11 +38,11 @@ def test_checkpoint_mid_trajectory_restores_bit_exactly(tmp_path) -> None:
     w.advance(7.3)  # in the middle of the drag
     assert h.status is HandleStatus.RUNNING and m.bucket_m3 > 0
     assert len(m.observe().cloud.points_map) > 0  # a scan in the cache travels too
-    path = w.save_checkpoint(tmp_path / "mid.npz")
+    path = save(w, tmp_path / "mid.npz")
     w.advance(12.0)
     reference = (w.terrain.digest(), t.load.tobytes(), m.joints_true(), m.observe().base)
     fresh, m2, t2 = demo_world(seed=5)
-    fresh.restore_checkpoint(path)
+    restore_into(fresh, path)
     assert fresh.time_s == pytest.approx(7.3)
     h2 = m2.active_joint_handle
     assert h2 is not None and h2.status is HandleStatus.RUNNING
@@ -51,7 +53,7 @@ def test_checkpoint_mid_trajectory_restores_bit_exactly(tmp_path) -> None:
         m2.joints_true(),
         m2.observe().base,
     ) == reference
-    loaded = World.load_checkpoint(path, expected_fingerprint=w.fingerprint())
+    loaded = load(path, expected_fingerprint=w.fingerprint())
     loaded.advance(12.0)
     assert loaded.terrain.digest() == reference[0]
     assert loaded.machines["ex1"].joints_true() == reference[2]
@@ -64,10 +66,10 @@ def test_checkpoint_between_commands_and_with_a_base_path(tmp_path) -> None:
     poses = np.column_stack([np.linspace(0, -4, 20), np.zeros(20), np.zeros(20)])
     m.start_base_path(BasePath(poses, np.ones(20, bool), speed_limit_m_s=1.0))
     w.advance(2.0)
-    p = w.save_checkpoint(tmp_path / "drive.npz")
+    p = save(w, tmp_path / "drive.npz")
     w.run_until_idle(60)
     end = m.true_pose2d()
-    w2 = World.load_checkpoint(p)
+    w2 = load(p)
     w2.run_until_idle(60)
     assert w2.machines["ex1"].true_pose2d() == end
     assert w2.time_s == w.time_s
@@ -75,18 +77,18 @@ def test_checkpoint_between_commands_and_with_a_base_path(tmp_path) -> None:
 
 def test_checkpoint_of_another_scenario_is_refused(tmp_path) -> None:
     w, _, _ = demo_world(seed=5)
-    path = w.save_checkpoint(tmp_path / "a.npz")
+    path = save(w, tmp_path / "a.npz")
     other, m, _ = demo_world(seed=6)
     other.advance(1.0)
     before = (other.terrain.digest(), other.time_s, m.joints_true())
     with pytest.raises(SimulationError, match="another scenario"):
-        other.restore_checkpoint(path)
+        restore_into(other, path)
     assert (other.terrain.digest(), other.time_s, m.joints_true()) == before
     with pytest.raises(SimulationError, match="another scenario"):
-        World.load_checkpoint(path, expected_fingerprint=other.fingerprint())
+        load(path, expected_fingerprint=other.fingerprint())
     (tmp_path / "junk.npz").write_bytes(b"not a checkpoint")
     with pytest.raises(SimulationError, match="checkpoint"):
-        World.load_checkpoint(tmp_path / "junk.npz")
+        load(tmp_path / "junk.npz")
 
 
 def test_fingerprint_names_the_scenario() -> None:
@@ -133,13 +135,13 @@ def test_dig_dump_cycle_moves_soil_into_the_truck(tmp_path) -> None:
     import matplotlib.image as mpimg
 
     w, m, truck = demo_world(seed=3)
-    before_png = w.render(tmp_path / "before.png", title="before")
+    before_png = render_world(w, tmp_path / "before.png", title="before")
     b0 = w.soil_budget()
     for sw in (0.0, 0.25, -0.25):
         h = run_cycle(w, m, truck, swing_rad=sw, depth_m=0.5)
         assert h.status is HandleStatus.SUCCEEDED, h.reason
         assert m.last_dump is not None and m.last_dump.target == "truck:t1"
-    after_png = w.render(tmp_path / "after.png", title="after")
+    after_png = render_world(w, tmp_path / "after.png", title="after")
     b1 = w.soil_budget()
     moved = b0["terrain_m3"] - b1["terrain_m3"]
     assert moved > 1.0
@@ -170,9 +172,9 @@ def test_spill_when_a_dump_misses_the_site(cat320) -> None:
 
 
 def test_two_excavators_and_two_trucks_work_side_by_side(cat320) -> None:
+    from base.geometry import rectangle
     from sim.scripted import cycle_trajectory
     from sim.terrain import Terrain
-    from skills.geometry import rectangle
 
     t = Terrain.flat(-10.0, -20.0, 40.0, 40.0)
     for y in (-8.0, 8.0):
@@ -217,6 +219,6 @@ def test_checkpoint_refuses_a_base_path_it_cannot_save(tmp_path, cat320) -> None
     m.start_base_path(BasePath(poses, np.zeros(2, bool), speed_limit_m_s=1.0))
     w.advance(1.0)
     with pytest.raises(SimulationError, match="state_dict"):
-        w.save_checkpoint(tmp_path / "c.npz")
+        save(w, tmp_path / "c.npz")
     w.run_until_idle(60.0)
-    w.save_checkpoint(tmp_path / "c.npz")  # between commands it is fine
+    save(w, tmp_path / "c.npz")  # between commands it is fine

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
-from skills.geometry import points_in_convex
+from base.geometry import points_in_convex
 from skills.occupancy import OccupancyGrid
 
 

@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from executive.errors import InputError, PlanningError
-from executive.plan import BaseMove, PathSegment, SegmentKind
+from base.errors import InputError, PlanningError
+from base.geometry import Pose2D
+from base.plan import BaseMove, PathSegment, SegmentKind
 from skills.bmsp import (
     constraints_for,
     plan_base_move,
@@ -15,7 +16,6 @@ from skills.bmsp import (
     thin_waypoints,
 )
 from skills.catalogue import get_machine
-from skills.geometry import Pose2D
 from skills.machine import BasePath
 from skills.occupancy import OccupancyGrid
 from tests.skills.bmsp_checks import assert_collision_free, assert_turning_radius
@@ -152,8 +152,8 @@ def test_thinning_keeps_ends_and_cusps():
 def test_every_move_of_the_papers_large_pile_plan_can_be_planned_on_open_ground():
     from pathlib import Path
 
+    from executive.kinds import load_task
     from executive.planner import plan_task
-    from executive.tasks import load_task
 
     task = load_task(Path(__file__).parents[2] / "examples" / "paper_large_pile.yaml")
     model = get_machine(task.machine)

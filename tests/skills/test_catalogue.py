@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from executive.errors import MachineModelError
+from base.errors import MachineModelError
 from skills.catalogue import BUNDLED_DIR, get_machine, load_catalogue, load_machine
 from skills.kinematics import reach_interval
 

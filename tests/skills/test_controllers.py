@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from base.geometry import Pose2D, wrap_angle
 from skills.catalogue import load_catalogue
 from skills.controllers import (
     PidController,
@@ -19,7 +20,6 @@ from skills.controllers import (
     joint_tables,
     split_segments,
 )
-from skills.geometry import Pose2D, wrap_angle
 from skills.machine import BasePath, BaseTracker
 
 MODEL = load_catalogue()["cat-320"]

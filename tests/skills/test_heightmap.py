@@ -9,11 +9,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from executive.errors import PlanningError
-from skills.geometry import Pose2D
+from base.errors import PlanningError
+from base.geometry import Pose2D
+from base.regions import LocalRegion, RegionShape
 from skills.heightmap import LocalHeightmap, fill_holes_max, finite_points
 from skills.machine import PointCloud
-from skills.regions import LocalRegion, RegionShape
 
 
 def plane_cloud(rng: np.random.Generator, n: int, slope: float = 0.1) -> np.ndarray:

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from executive.errors import InputError, PlanningError
-from skills.geometry import Pose2D
+from base.errors import InputError, PlanningError
+from base.geometry import Pose2D
 from skills.hybrid_astar import hybrid_astar
 from skills.occupancy import OccupancyGrid
 from tests.skills.bmsp_checks import assert_collision_free, assert_turning_radius

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from executive.errors import KinematicsError
+from base.errors import KinematicsError
 from skills.catalogue import JOINTS, load_catalogue
 from skills.kinematics import forward, inverse, planar_forward, planar_inverse
 

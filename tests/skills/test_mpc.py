@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from executive.errors import InputError
+from base.errors import InputError
+from base.geometry import Pose2D
 from skills.bmsp import plan_base_move
 from skills.catalogue import get_machine
-from skills.geometry import Pose2D
 from skills.machine import BasePath
 from skills.mpc import MPCLimits, MPCTracker, UnicycleMPC
 from skills.occupancy import OccupancyGrid

@@ -14,11 +14,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from executive.errors import PlanningError
-from executive.tasks import DumpMode, DumpSpec, EndCondition, EndMode
+from base.errors import PlanningError
+from base.geometry import Pose2D, rectangle
+from base.regions import LocalRegion, RegionShape
+from base.tasks import DumpMode, DumpSpec, EndCondition, EndMode
 from sim.terrain import Terrain
 from skills.catalogue import get_machine
-from skills.geometry import Pose2D, rectangle
 from skills.machine import BasePose, PointCloud, TruckBed
 from skills.mrsp import (
     DROP_OPENING_RAD,
@@ -33,7 +34,6 @@ from skills.mrsp import (
     mrsp_cycle_done,
     region_state,
 )
-from skills.regions import LocalRegion, RegionShape
 
 MODEL = get_machine("cat-320")
 WORLD = [[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]]

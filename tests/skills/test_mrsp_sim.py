@@ -14,14 +14,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from executive.tasks import DumpMode, DumpSpec, EndCondition, EndMode
+from base.geometry import Pose2D, rectangle
+from base.regions import LocalRegion, RegionShape
+from base.tasks import DumpMode, DumpSpec, EndCondition, EndMode
 from sim.lidar import LidarConfig
 from sim.machine import SimMachine
 from sim.terrain import Terrain
 from sim.truck import SimTruck, TruckSpec
 from sim.world import World
 from skills.catalogue import get_machine
-from skills.geometry import Pose2D, rectangle
 from skills.machine import HandleStatus, JointTrajectory, PointCloud
 from skills.mrsp import (
     DumpTarget,
@@ -32,7 +33,6 @@ from skills.mrsp import (
     region_state,
 )
 from skills.primitives import dig_trajectory, dump_trajectory
-from skills.regions import LocalRegion, RegionShape
 
 MODEL = get_machine("cat-320")
 HEAPED = MODEL.bucket_heaped_m3

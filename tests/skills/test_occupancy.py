@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from executive.errors import InputError, PlanningError
+from base.errors import InputError, PlanningError
 from skills.occupancy import Footprint, OccupancyGrid, occupancy_from_points
 from tests.skills.bmsp_checks import colliding_poses
 

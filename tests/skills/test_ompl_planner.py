@@ -8,8 +8,8 @@ import textwrap
 import numpy as np
 import pytest
 
-from executive.errors import InputError, PlanningError
-from skills.geometry import Pose2D
+from base.errors import InputError, PlanningError
+from base.geometry import Pose2D
 from skills.occupancy import OccupancyGrid
 from skills.ompl_planner import ompl_plan
 from tests.skills.bmsp_checks import assert_collision_free, assert_turning_radius
@@ -73,7 +73,7 @@ def test_no_nanobind_leak_report_at_exit():
     code = textwrap.dedent("""
         import math
         import numpy as np
-        from skills.geometry import Pose2D
+        from base.geometry import Pose2D
         from skills.occupancy import OccupancyGrid
         from skills.ompl_planner import ompl_plan
         from skills.hybrid_astar import hybrid_astar

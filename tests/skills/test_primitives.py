@@ -12,10 +12,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from executive.errors import KinematicsError, PlanningError
-from executive.tasks import DumpMode, DumpSpec
+from base.errors import KinematicsError, PlanningError
+from base.geometry import Pose2D
+from base.regions import LocalRegion, RegionShape
+from base.tasks import DumpMode, DumpSpec
 from skills.catalogue import JOINTS, get_machine
-from skills.geometry import Pose2D
 from skills.kinematics import forward
 from skills.machine import BasePose, JointTrajectory, TruckBed
 from skills.mrsp import DigParams, base_to_level, dig_parameters, dump_target, level_to_map
@@ -28,7 +29,6 @@ from skills.primitives import (
     joint_segment,
     time_parametrize,
 )
-from skills.regions import LocalRegion, RegionShape
 
 MODEL = get_machine("cat-320")
 RATE = np.array([MODEL.joint(j).rate_rad_s for j in JOINTS])

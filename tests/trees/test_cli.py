@@ -8,7 +8,7 @@ import textwrap
 
 import pytest
 
-from executive.cli import main
+from app.cli import main
 from trees.library import LIBRARY_DIR, library_files
 from trees.xml_parse import parse_xml
 
@@ -109,7 +109,7 @@ def test_the_installed_command_never_shows_a_traceback(bad_file, tmp_path):
         ["show", str(bad_file)],
     ):
         proc = subprocess.run(
-            [sys.executable, "-m", "executive.cli", "trees", *args],
+            [sys.executable, "-m", "app.cli", "trees", *args],
             capture_output=True,
             text=True,
             timeout=60,

@@ -20,8 +20,8 @@ EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 @pytest.fixture(scope="module")
 def trench_plan():
+    from executive.kinds import load_task
     from executive.planner import plan_task
-    from executive.tasks import load_task
     from skills.catalogue import get_machine
 
     task = load_task(EXAMPLES / "paper_trench.yaml")

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from executive.errors import TreeExportError
+from base.errors import TreeExportError
 from trees.library import library_files
 from trees.nodes import STANDARD
 from trees.registry import REGISTRY

@@ -12,12 +12,12 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from executive.context import ExcavatorContext
+from executive.kinds import load_task
 from executive.planner import plan_task
 from executive.runner import tick_root
 from executive.scenario import SiteOptions, build_world
-from executive.tasks import load_task
 from skills.catalogue import get_machine
+from trees.context import ExcavatorContext
 from trees.xml import load_tree
 
 LIBRARY = Path(__file__).resolve().parents[2] / "trees" / "library"

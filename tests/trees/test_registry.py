@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from executive.errors import RegistryError
+from base.errors import RegistryError
 from tests.trees.helpers import DryWorld, Probe, dry_registry
 from trees.conformance import check_leaf
 from trees.registry import REGISTRY, SkillRegistry, nodes_model_xml

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from executive.errors import TreeFileError, TreeFileErrors
+from base.errors import TreeFileError, TreeFileErrors
 from trees.xml import load_tree, parse_tree_text
 
 

@@ -1,0 +1,112 @@
+"""``digsite trees validate|show|nodes-model``: BehaviorTree.CPP v4 tree files."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from base.errors import TreeFileError, TreeFileErrors
+from trees.display import ascii_tree, dot_tree, render_png
+from trees.registry import REGISTRY, nodes_model_xml
+from trees.xml import load_tree, validate_file
+from trees.xml_document import library_dir
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "trees",
+        help="check, draw and describe behaviour-tree XML files",
+        description="BehaviorTree.CPP v4 tree files (as Groot2 writes them).",
+    )
+    tsub = p.add_subparsers(dest="trees_command", metavar="SUBCOMMAND")
+    tsub.required = True
+
+    v = tsub.add_parser(
+        "validate",
+        help="check tree files against the skill registry",
+        description="Load every BehaviorTree of each file with stub leaves; "
+        "exit 0 when all are valid, 2 with every problem found.",
+    )
+    v.add_argument("files", nargs="+", metavar="FILE")
+    _tree_dirs(v)
+    v.set_defaults(func=run_validate)
+
+    s = tsub.add_parser("show", help="draw a tree (ascii; optionally DOT and PNG)")
+    s.add_argument("file", metavar="FILE")
+    s.add_argument("--tree", metavar="ID", help="which BehaviorTree (default: the main one)")
+    s.add_argument("--dot", metavar="out.dot", help="also write Graphviz DOT")
+    s.add_argument("--png", metavar="out.png", help="also draw a PNG (matplotlib)")
+    _tree_dirs(s)
+    s.set_defaults(func=run_show)
+
+    m = tsub.add_parser("nodes-model", help="Groot2 palette: TreeNodesModel of every leaf")
+    m.add_argument("-o", "--output", metavar="FILE", help="write to a file instead of stdout")
+    m.set_defaults(func=run_nodes_model)
+
+
+def _tree_dirs(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--tree-dir",
+        metavar="DIR",
+        action="append",
+        default=[],
+        help="directory <include> may read from (default: the file's own directory "
+        "and the bundled library); repeatable",
+    )
+
+
+def _dirs(args: argparse.Namespace, file: str) -> list[Path] | None:
+    if not args.tree_dir:
+        return None
+
+    return [Path(file).resolve().parent, library_dir(), *(Path(d) for d in args.tree_dir)]
+
+
+def run_validate(args: argparse.Namespace) -> int:
+    failed = 0
+    for file in args.files:
+        try:
+            loaded = validate_file(file, tree_dirs=_dirs(args, file))
+        except TreeFileErrors as exc:
+            failed += 1
+            for error in exc.errors:
+                print(f"digsite: error: {error}", file=sys.stderr)
+            continue
+        except TreeFileError as exc:
+            failed += 1
+            print(f"digsite: error: {exc}", file=sys.stderr)
+            continue
+        for warning in sorted({w for t in loaded for w in t.warnings}):
+            print(f"digsite: warning: {warning}", file=sys.stderr)
+        trees = ", ".join(f"{t.tree_id} ({t.node_count} nodes)" for t in loaded)
+        print(f"ok {file}: {trees}")
+    return 2 if failed else 0
+
+
+def run_show(args: argparse.Namespace) -> int:
+    loaded = load_tree(
+        args.file, tree_dirs=_dirs(args, args.file), main_tree_id=args.tree, instantiate=False
+    )
+    for warning in loaded.warnings:
+        print(f"digsite: warning: {warning}", file=sys.stderr)
+    sys.stdout.write(ascii_tree(loaded.root))
+    if args.dot:
+        Path(args.dot).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.dot).write_text(dot_tree(loaded.root, title=loaded.tree_id), encoding="utf-8")
+        print(f"wrote {args.dot}")
+    if args.png:
+        render_png(loaded.root, args.png, title=f"{Path(args.file).name}: {loaded.tree_id}")
+        print(f"wrote {args.png}")
+    return 0
+
+
+def run_nodes_model(args: argparse.Namespace) -> int:
+    text = nodes_model_xml(REGISTRY)
+    if args.output:
+        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.output).write_text(text, encoding="utf-8")
+        print(f"wrote {args.output} ({len(REGISTRY)} leaves)")
+    else:
+        sys.stdout.write(text)
+    return 0

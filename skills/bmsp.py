@@ -14,14 +14,16 @@ The move is duck-typed (``target``, ``reverse_allowed``, ``speed_limit_m_s``,
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from base.errors import InputError, PlanningError
+from base.errors import InputError, PlanningError, RegistryError
 from base.geometry import Pose2D, wrap_angle
+from base.registry import Registry
 from skills.catalogue import MachineModel
 from skills.curves import motion_reverse
 from skills.hybrid_astar import PlannedPath, hybrid_astar
@@ -29,7 +31,29 @@ from skills.machine import BasePath
 from skills.occupancy import OccupancyGrid, OccupancyStats, occupancy_from_points
 from skills.ompl_planner import ompl_plan
 
-BACKENDS = ("hybrid_astar", "ompl")
+# A registered base-move planner: ``planner(start, target, grid, *, turning_radius_m,
+# reverse_allowed, **options) -> PlannedPath`` (its own options as keywords), raising
+# ``PlanningError`` with its reason when it finds no path. ``hybrid_astar`` and ``ompl_plan`` are.
+BaseMovePlanner = Callable[..., PlannedPath]
+
+
+def _check_planner(name: str, planner: BaseMovePlanner) -> None:
+    if not callable(planner):
+        raise RegistryError(f"base-move planner '{name}' is not callable")
+
+
+BASE_MOVE_PLANNERS: Registry[BaseMovePlanner] = Registry(
+    "base-move planner", "digsite.base_move_planners", check=_check_planner
+)
+BASE_MOVE_PLANNERS.register("hybrid_astar", hybrid_astar)
+BASE_MOVE_PLANNERS.register("ompl", ompl_plan)
+
+
+def register_base_move_planner(
+    name: str, planner: BaseMovePlanner, *, replace: bool = False
+) -> BaseMovePlanner:
+    """Add a base-move planner that ``backend=name`` (a tree's ``BaseMove backend``) selects."""
+    return BASE_MOVE_PLANNERS.register(name, planner, replace=replace)
 
 
 @dataclass(frozen=True)
@@ -127,14 +151,12 @@ def plan_base_move_detailed(
 ) -> BaseMovePlan:
     """Plan one base move: the nominal path if it is clear, else the chosen backend.
 
-    ``backend`` is ``"hybrid_astar"`` or ``"ompl"`` (BIT* unless ``planner_options`` names
-    ``planner="rrtstar"``). Raises ``PlanningError`` with the planner's reason when no path
-    exists, ``InputError`` for an unknown backend or bad constraints.
+    ``backend`` names a registered planner (``BASE_MOVE_PLANNERS``): ``"hybrid_astar"``,
+    ``"ompl"`` (BIT* unless ``planner_options`` names ``planner="rrtstar"``) or a plugin's.
+    Raises ``PlanningError`` with the planner's reason when no path exists, ``InputError`` for
+    an unknown backend or bad constraints.
     """
-    if backend not in BACKENDS:
-        raise InputError(
-            f"unknown BMSP backend '{backend}'", field="backend", valid=", ".join(BACKENDS)
-        )
+    planner = BASE_MOVE_PLANNERS.get(backend, field="backend")
     c = constraints_for(
         move,
         model,
@@ -160,9 +182,16 @@ def plan_base_move_detailed(
         nominal = _nominal_poses(c, start, grid)
         if nominal is not None:
             return BaseMovePlan(as_path(*nominal, "nominal"), "nominal", grid=grid)
-    planned = _run_backend(backend, start, c, grid, dict(planner_options or {}))
+    planned = planner(
+        start,
+        c.target,
+        grid,
+        turning_radius_m=c.turning_radius_m,
+        reverse_allowed=c.reverse_allowed,
+        **dict(planner_options or {}),
+    )
     label = f"{planned.planner}: {planned.length_m:.1f} m, {planned.cusps} cusps"
-    source = "hybrid_astar" if backend == "hybrid_astar" else f"ompl:{planned.planner}"
+    source = backend if planned.planner == backend else f"{backend}:{planned.planner}"
     return BaseMovePlan(as_path(planned.poses, planned.reverse, label), source, planned, grid)
 
 
@@ -236,28 +265,6 @@ def thin_waypoints(
 
 def _within(a: Pose2D, b: Pose2D, tol_m: float, tol_rad: float) -> bool:
     return a.distance(b) <= tol_m and abs(wrap_angle(a.heading_rad - b.heading_rad)) <= tol_rad
-
-
-def _run_backend(
-    backend: str, start: Pose2D, c: MoveConstraints, grid: OccupancyGrid, options: dict[str, Any]
-) -> PlannedPath:
-    if backend == "hybrid_astar":
-        return hybrid_astar(
-            start,
-            c.target,
-            grid,
-            turning_radius_m=c.turning_radius_m,
-            reverse_allowed=c.reverse_allowed,
-            **options,
-        )
-    return ompl_plan(
-        start,
-        c.target,
-        grid,
-        turning_radius_m=c.turning_radius_m,
-        reverse_allowed=c.reverse_allowed,
-        **options,
-    )
 
 
 def _nominal_poses(

@@ -15,7 +15,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from base.errors import MachineModelError
+from base.errors import MachineModelError, RegistryError
+from base.registry import Registry
 from base.validation import Fields, read_yaml
 from skills.kinematics import reach_interval
 from skills.machine_model import JOINTS, JointLimits, MachineModel
@@ -23,6 +24,7 @@ from skills.machine_model import JOINTS, JointLimits, MachineModel
 __all__ = [
     "BUNDLED_DIR",
     "JOINTS",
+    "MACHINE_DIRS",
     "JointLimits",
     "MachineModel",
     "get_machine",
@@ -202,9 +204,19 @@ def validate_machine(model: MachineModel, f: Fields) -> None:
             )
 
 
+def _check_dir(name: str, path: Path) -> None:
+    if not isinstance(path, Path):
+        raise RegistryError(f"machine directory '{name}' is a {type(path).__name__}, not a Path")
+
+
+# Packages that ship machine models register their directory (entry-point group digsite.machines)
+MACHINE_DIRS: Registry[Path] = Registry("machine directory", "digsite.machines", check=_check_dir)
+
+
 def machine_dirs(extra: Iterable[str | Path] = ()) -> list[Path]:
-    """Directories searched for models: bundled, then ``DIGSITE_MACHINES``, then ``extra``."""
-    dirs = [BUNDLED_DIR]
+    """Directories searched for models: bundled, then those plugins register (by name), then
+    ``DIGSITE_MACHINES``, then ``extra``."""
+    dirs = [BUNDLED_DIR, *(path for _, path in MACHINE_DIRS.items())]
     env = os.environ.get("DIGSITE_MACHINES", "")
     dirs += [Path(p) for p in env.split(os.pathsep) if p]
     dirs += [Path(p) for p in extra]

@@ -7,6 +7,7 @@ the file, the field and what would be valid; the CLI prints ``str(error)`` and e
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
 
 
@@ -116,7 +117,6 @@ class MissingExtraError(DigsiteError):
 
 def require(module: str, extra: str) -> object:
     """Import an optional backend lazily, raising ``MissingExtraError`` naming its extra."""
-    import importlib
 
     try:
         return importlib.import_module(module)

@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 from base.geometry import Pose2D, rectangle
 from base.regions import LocalRegion, RegionShape
 from bench import Ctx, benchmark
@@ -22,8 +24,6 @@ from skills.primitives import dig_trajectory
 
 
 def _scene(n_points: int, seed: int = 0, cut_strip: bool = False) -> tuple[Any, ...]:
-    import numpy as np
-
     rng = np.random.default_rng(seed)
     t = Terrain.flat(-2.0, -8.0, 14.0, 16.0, 0.1)
     t.add_pile(rectangle((6.0, 0.0), 0.3, 4.0, 3.5), 1.2, side_slope_deg=35.0)

@@ -11,6 +11,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import py_trees
+
 from app.commands.plan import make_plan
 from bench import Ctx, benchmark
 from executive.compiler import compile_plan
@@ -78,8 +80,6 @@ def run_rtf(ctx: Ctx) -> dict[str, Any]:
 
 @benchmark("tick")
 def tick(ctx: Ctx) -> dict[str, Any]:
-    import py_trees
-
     sys.path.insert(0, str(ROOT))
     from tests.trees.helpers import DryWorld, dry_registry
 

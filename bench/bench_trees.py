@@ -10,6 +10,9 @@ from __future__ import annotations
 
 from typing import Any
 
+from py_trees.common import Status
+from py_trees.visitors import VisitorBase
+
 from bench import Ctx, benchmark
 from trees.clock import ManualClock, setup_tree
 from trees.leaf import Leaf
@@ -19,8 +22,6 @@ from trees.xml import export_xml, load_tree, parse_tree_text
 
 
 def _running_registry() -> Any:
-    from py_trees.common import Status
-
     class Running(Leaf):
         """Conditions hold, the plan yields route point 0, every other action keeps running."""
 
@@ -42,8 +43,6 @@ def trees_load(ctx: Ctx) -> dict[str, Any]:
 
 @benchmark("trees_tick")
 def trees_tick(ctx: Ctx) -> dict[str, Any]:
-    from py_trees.visitors import VisitorBase
-
     tree = load_tree(LIBRARY_DIR / "trench.xml", _running_registry(), namespace="/bench/")
     setup_tree(tree.root, clock=ManualClock())
 

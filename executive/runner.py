@@ -17,6 +17,7 @@ from typing import Any
 
 import py_trees
 from py_trees.common import Status
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from trees.context import ExcavatorContext
 from trees.reasons import failure_reason
@@ -162,8 +163,6 @@ class ProgressBar:
     """A rich progress bar over simulated time and volume removed (updated once a second)."""
 
     def __init__(self, total_m3: float, removed: Callable[[], float], *, every: int = 10) -> None:
-        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
         self.removed = removed
         self.every = every
         self.progress = Progress(

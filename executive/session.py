@@ -12,6 +12,7 @@ import functools
 import hashlib
 import json
 import shutil
+import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -135,7 +136,6 @@ class Session:
     def write_checkpoint(self, path: Path) -> None:
         """One file: the world's checkpoint and what the excavator knows (its terrain memory
         and dump views), so a resumed run plans exactly as the killed one would have."""
-        import tempfile
 
         with tempfile.TemporaryDirectory() as tmp:
             world = Path(tmp) / "world.ckpt"
@@ -154,8 +154,6 @@ class Session:
             np.savez(fh, **arrays)
 
     def read_checkpoint(self, path: Path) -> None:
-        import tempfile
-
         with np.load(path) as data, tempfile.TemporaryDirectory() as tmp:
             world = Path(tmp) / "world.ckpt"
             world.write_bytes(data["world"].tobytes())

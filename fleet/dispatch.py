@@ -14,6 +14,7 @@ and White & Olson's DISPATCH work this way).
 from __future__ import annotations
 
 import contextlib
+import difflib
 import math
 import os
 import sys
@@ -138,8 +139,6 @@ RATE_POLICIES = frozenset({"lp_guided"})
 
 def get_policy(name: str) -> Policy:
     if name not in POLICIES:
-        import difflib
-
         close = difflib.get_close_matches(name, list(POLICIES), n=1)
         hint = f"; did you mean '{close[0]}'?" if close else ""
         raise InputError(

@@ -25,6 +25,7 @@ file's ``material_bank_m3`` is not used).
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
 from collections.abc import Callable
@@ -95,7 +96,6 @@ def _on_tick(t_s: float) -> float:
 
 def _density_kw(density_t_m3: float) -> dict[str, Any]:
     """The site's soil density for the context's payload guard, where the context takes one."""
-    import inspect
 
     params = inspect.signature(ExcavatorContext).parameters
     return {"density_t_m3": density_t_m3} if "density_t_m3" in params else {}

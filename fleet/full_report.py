@@ -12,6 +12,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from executive.report import plot_fill, regions_meeting_end, zone_metrics
 from fleet.full import ExcavatorRun, FullOptions, FullRun, task_terrain
 from fleet.invariants import check_schedule
@@ -112,8 +114,6 @@ def soil_figures(full: FullRun, schedule: Any) -> dict[str, float]:
 
 
 def _render(full: FullRun, path: Path, when: str) -> Path:
-    import numpy as np
-
     zones = [np.asarray(r.member.plan.task.zone_polygon_map) for r in full.excavators]
     title = f"{full.site.name}: {when}"
     return render_world(full.world, path, title=title, polygons=zones)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import heapq
+import importlib.metadata
 import itertools
 import math
 import os
@@ -218,7 +219,7 @@ def sumo_binary(name: str) -> Path:
     """A SUMO tool from the eclipse-sumo wheel (``sumo/bin``), else next to Python, else PATH."""
     candidates = []
     try:
-        import sumo  # the eclipse-sumo wheel: a plain package holding the binaries
+        import sumo  # the eclipse-sumo wheel (the sumo extra): a plain package of binaries
 
         candidates.append(Path(sumo.SUMO_HOME) / "bin" / name)
     except ImportError:
@@ -252,8 +253,6 @@ def network_key(nod_xml: str, edg_xml: str) -> str:
 
 def _sumo_version() -> str:
     try:
-        import importlib.metadata
-
         return importlib.metadata.version("eclipse-sumo")
     except Exception:
         return "unknown"

@@ -23,6 +23,8 @@ from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import quoteattr
 
+from defusedxml import ElementTree
+
 from base.errors import SimulationError, require
 from base.geometry import Pose2D
 from fleet.roads import build_network
@@ -521,7 +523,6 @@ def sumo_statistics(run_dir: Path) -> dict[str, float]:
     path = run_dir / "sumo" / "statistics.xml"
     if not path.is_file():
         return {}
-    from defusedxml import ElementTree
 
     root = ElementTree.parse(path).getroot()
     out: dict[str, float] = {}

@@ -9,6 +9,7 @@ each figure stands beside it.
 
 from __future__ import annotations
 
+import difflib
 import math
 import os
 from collections.abc import Iterable
@@ -245,8 +246,6 @@ def get_machine(
     """Look a model up by name, with an error listing the known names."""
     catalogue = load_catalogue(extra_dirs)
     if name not in catalogue:
-        import difflib
-
         close = difflib.get_close_matches(name, list(catalogue), n=1)
         hint = f"; did you mean '{close[0]}'?" if close else ""
         raise MachineModelError(

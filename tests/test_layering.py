@@ -37,6 +37,7 @@ LAZY = {
     "rosidl_runtime_py",
     "libsumo",
     "sumolib",
+    "sumo",  # the eclipse-sumo wheel: netconvert and the sumo binaries
     "pymavlink",
     "mcap",
     "mcap_ros2",
@@ -150,10 +151,14 @@ def test_function_level_imports_only_load_extras_lazily() -> None:
             if not in_function:
                 continue
             target = own(name)
-            if target is None or loads_extra(target) or target == module:
+            if target is None:
+                if name.split(".")[0] not in LAZY | {"tests"}:  # tests: the test below
+                    bad.append(f"{path.relative_to(ROOT)}:{line}: imports {name} inside a function")
+                continue
+            if loads_extra(target) or target == module:
                 continue
             bad.append(f"{path.relative_to(ROOT)}:{line}: imports {target} inside a function")
-    assert not bad, f"{len(bad)} function-level imports of digsite modules:\n" + "\n".join(bad)
+    assert not bad, f"{len(bad)} function-level imports that load no extra:\n" + "\n".join(bad)
 
 
 @pytest.mark.xfail(

@@ -3,6 +3,7 @@ problems (with what would be valid) that the loader turns into file:line errors.
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -30,7 +31,6 @@ class PortProblem:
 
 def did_you_mean(word: str, options: list[str] | tuple[str, ...]) -> str:
     """``"; did you mean 'x'?"`` for the closest option, or ``""``."""
-    import difflib
 
     close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
     if not close:

@@ -9,6 +9,7 @@ conversion, error messages and the Groot2 palette share one code path.
 from __future__ import annotations
 
 import enum
+import importlib
 import math
 import re
 from collections.abc import Callable
@@ -264,7 +265,6 @@ class LeafSpec:
         """Import the factory (``"module:Class"``) or return the callable."""
         if callable(self.factory):
             return self.factory
-        import importlib
 
         module_name, _, attr = self.factory.partition(":")
         try:

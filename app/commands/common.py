@@ -7,6 +7,8 @@ import json
 import sys
 from typing import Any
 
+from skills.bmsp import BASE_MOVE_PLANNERS
+
 
 def add_machine_options(p: argparse.ArgumentParser, *, machine: bool = True) -> None:
     if machine:
@@ -27,3 +29,23 @@ def add_machine_options(p: argparse.ArgumentParser, *, machine: bool = True) -> 
 def print_json(obj: Any) -> None:
     json.dump(obj, sys.stdout, indent=2)
     sys.stdout.write("\n")
+
+
+def add_backend_option(p: argparse.ArgumentParser | Any) -> None:
+    """``--backend NAME``: a registered base-move planner (plugins add their own)."""
+    p.add_argument(
+        "--backend",
+        type=base_move_planner,
+        default="hybrid_astar",
+        metavar="NAME",
+        help="BMSP base path planner: a registered one (hybrid_astar, ompl, or a plugin's)",
+    )
+
+
+def base_move_planner(name: str) -> str:
+    """argparse type: the name of a registered base-move planner."""
+    if name not in BASE_MOVE_PLANNERS:
+        raise argparse.ArgumentTypeError(
+            f"unknown base-move planner '{name}' (valid: {', '.join(BASE_MOVE_PLANNERS.names())})"
+        )
+    return name

@@ -7,6 +7,10 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
 from app.commands.common import print_json
 from app.observers.fleet import fleet_observers, simulate_observed
 from app.observers.options import add_observer_options
@@ -181,8 +185,6 @@ class _SimClock:
     """A rich progress bar over simulated time (updated every simulated 10 s)."""
 
     def __init__(self, total_s: float) -> None:
-        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
         self.progress = Progress(
             TextColumn("full fidelity"),
             BarColumn(),
@@ -226,8 +228,6 @@ def run_sweep(args: argparse.Namespace) -> int:
     if args.json:
         print_json(result.to_json())
         return 0
-    from rich.console import Console
-    from rich.table import Table
 
     table = Table(title=f"{site.name}: fleet sweep ({site.dispatch.policy})")
     for col in (
@@ -272,9 +272,6 @@ def _f(v: float | None) -> str:
 
 
 def _print_summary(result: RunResult) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
     k = result.kpis
     console = Console()
     console.print(

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from rich.console import Console
+from rich.table import Table
+
 from app.commands.common import add_machine_options, print_json
 from skills.catalogue import load_catalogue
 
@@ -20,8 +23,6 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json([m.summary() for m in catalogue.values()])
         return 0
-    from rich.console import Console
-    from rich.table import Table
 
     table = Table(title="digsite machine catalogue")
     for col in (

@@ -7,6 +7,9 @@ import math
 import sys
 from pathlib import Path
 
+from rich.console import Console
+from rich.table import Table
+
 from app.commands.common import add_machine_options
 from base.plan import Plan
 from executive.compiler import export_tree_xml
@@ -63,9 +66,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def print_table(plan: Plan) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
     console = Console()
     t = plan.task
     p = plan.parameters

@@ -16,6 +16,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rich.console import Console
+from rich.table import Table
 
 from app.recording import RecordingSummary, read_messages, read_summary
 from app.ros import conversions as cv
@@ -68,9 +70,6 @@ def summary_dict(s: RecordingSummary) -> dict[str, Any]:
 
 
 def print_summary(s: RecordingSummary) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
     console = Console()
     console.print(
         f"[bold]{s.path}[/bold]: profile {s.profile or '-'}, "

@@ -17,7 +17,7 @@ import json
 import sys
 from typing import Any
 
-from app.commands.common import add_machine_options
+from app.commands.common import add_backend_option, add_machine_options
 from app.commands.plan import make_plan
 from app.ros.nodes import RosOptions, run_executive, serve_sim, serve_task_sim, wait_for_stop
 from app.ros.nodes import run_fleet as fleet_node
@@ -56,12 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="subscribe the truck bed the fleet spots for this excavator "
         "(default: when the task dumps into trucks)",
     )
-    exc.add_argument(
-        "--backend",
-        choices=("hybrid_astar", "ompl"),
-        default="hybrid_astar",
-        help="BMSP base path planner",
-    )
+    add_backend_option(exc)
     exc.add_argument(
         "--wait-s",
         type=float,

@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
-from app.commands.common import add_machine_options
+from app.commands.common import add_backend_option, add_machine_options
 from app.observers.options import add_observer_options, close_all, run_observers
 from base.errors import InputError
 from executive import session
@@ -35,12 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="M",
         help="terrain resolution of the simulated site [m]",
     )
-    p.add_argument(
-        "--backend",
-        choices=("hybrid_astar", "ompl"),
-        default="hybrid_astar",
-        help="BMSP base path planner",
-    )
+    add_backend_option(p)
     p.add_argument("--max-sim-s", type=float, default=4 * 3600.0, metavar="S")
     p.add_argument(
         "--hard-layer",
@@ -73,8 +69,6 @@ def run(args: argparse.Namespace) -> int:
 def _start_or_resume(
     args: argparse.Namespace, progress: bool | None, observers: list[Any]
 ) -> dict[str, Any]:
-    from pathlib import Path
-
     if args.resume:
         summary = session.resume(args.resume, progress=progress, observers=observers)
     else:

@@ -16,6 +16,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from py_trees.common import Status
+
 from app.ros import conversions as cv
 from app.ros.runtime import publisher
 from app.ros.topics import ExcavatorTopics
@@ -81,8 +83,6 @@ class ExecutiveLoop:
         self.ticks = 0
 
     def run(self, tree: Any, stop: threading.Event, *, max_s: float = math.inf) -> ExecutiveOutcome:
-        from py_trees.common import Status
-
         start = next_s = self.now()
         root = tree.root
         while not stop.is_set():

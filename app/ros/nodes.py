@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import py_trees
+
 from app.ros.executive_node import ExecutiveLoop, ExecutivePublisher
 from app.ros.fleet_node import FleetNode
 from app.ros.machine import RosMachine
@@ -85,7 +87,6 @@ def run_executive(
 ) -> dict[str, Any]:
     """Tick the excavator's tree (compiled from ``plan``, or ``tree_path``) at 10 Hz against
     the machine on ``/<machine_id>/...`` until it succeeds or fails (or ``stop``)."""
-    import py_trees
 
     with RosRuntime(
         "executive",

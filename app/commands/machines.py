@@ -9,17 +9,27 @@ from rich.table import Table
 
 from app.commands.common import add_machine_options, print_json
 from skills.catalogue import load_catalogue
+from skills.cycle_limit import cycle_limit
+from skills.machine_model import MachineModel
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("machines", help="list the machine models --machine accepts")
     add_machine_options(p, machine=False)
     p.add_argument("--json", action="store_true", help="print the catalogue as JSON")
+    p.add_argument(
+        "--cycle",
+        action="store_true",
+        help="each machine's limit: the kinematic lower bound of a dig-dump cycle with a 90 deg "
+        "swing to a truck and to a spoil heap (skills/cycle_limit.py)",
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     catalogue = load_catalogue(args.machines)
+    if args.cycle:
+        return print_cycle_limits(list(catalogue.values()), as_json=args.json)
     if args.json:
         print_json([m.summary() for m in catalogue.values()])
         return 0
@@ -48,6 +58,38 @@ def run(args: argparse.Namespace) -> int:
             f"{m.d_m:.2f}",
             f"{m.q_m:.2f}",
             str(len(m.estimates)),
+        )
+    Console().print(table)
+    return 0
+
+
+def print_cycle_limits(models: list[MachineModel], *, as_json: bool) -> int:
+    limits = [cycle_limit(m, target=t) for m in models for t in ("truck", "spoil")]
+    if as_json:
+        print_json([c.to_dict() for c in limits])
+        return 0
+    table = Table(title="kinematic lower bound of one dig-dump cycle, 90 deg swing")
+    for col in (
+        "machine",
+        "dump to",
+        "layer x drag [m]",
+        "fill",
+        "dig [s]",
+        "lift+swing+dump [s]",
+        "return [s]",
+        "cycle [s]",
+    ):
+        table.add_column(col)
+    for c in limits:
+        table.add_row(
+            c.machine,
+            c.target,
+            f"{c.layer_m:.2f} x {c.drag_m:.2f}",
+            f"{c.fill_ratio:.2f}",
+            f"{c.dig_s:.1f}",
+            f"{c.lift_swing_dump_s:.1f}",
+            f"{c.return_s:.1f}",
+            f"{c.total_s:.1f}",
         )
     Console().print(table)
     return 0

@@ -43,7 +43,8 @@ from sim.checkpoint import restore_into as restore_checkpoint
 from sim.checkpoint import save as save_checkpoint
 from sim.render import render_world
 from skills.catalogue import MachineModel, get_machine
-from trees.context import ExcavatorContext, RunControl, RunRecords
+from skills.cycle_limit import cycle_limit
+from trees.context import CycleRecord, ExcavatorContext, RunControl, RunRecords
 from trees.xml import load_tree
 
 EXCAVATOR_ID = "exc1"
@@ -287,6 +288,7 @@ class Session:
             "mean_residual_m": metrics["mean_residual_m"],
             "cycles": len(cycles),
             "mean_fill_ratio": sum(fills) / len(fills) if fills else 0.0,
+            **cycle_figures(cycles, self.model, self.task),
             "route_points": len(self.plan.route_points),
             "subtasks": n,
             "subtasks_done": len(self.context.done),
@@ -311,6 +313,27 @@ class Session:
         write_json(self.out / "kpis.json", summary)
         write_json(self.out / "summary.json", summary)
         return summary
+
+
+def cycle_figures(cycles: Sequence[CycleRecord], model: MachineModel, task: Task) -> dict[str, Any]:
+    """Median cycle time and its phases (dig: find the attack point, approach, penetrate, drag,
+    curl; transfer: lift, swing, any wait for a truck, dump, return) over the finished cycles,
+    and ``cycle_efficiency``: the machine's limit (``skills.cycle_limit``, 90 deg swing to the
+    task's kind of dump) over the median cycle."""
+    done = [c for c in cycles if c.dump_end_s > c.start_s and c.dig_end_s > c.start_s]
+    if not done:
+        return {"median_cycle_s": None, "cycle_efficiency": None, "cycle_phases_median_s": {}}
+    total = float(np.median([c.dump_end_s - c.start_s for c in done]))
+    limit = cycle_limit(model, target="truck" if is_truck_task(task) else "spoil").total_s
+    return {
+        "median_cycle_s": total,
+        "cycle_efficiency": limit / total,
+        "cycle_limit_s": limit,
+        "cycle_phases_median_s": {
+            "dig": float(np.median([c.dig_end_s - c.start_s for c in done])),
+            "transfer": float(np.median([c.dump_end_s - c.dig_end_s for c in done])),
+        },
+    }
 
 
 # -- entry points ---------------------------------------------------------------------------------

@@ -41,6 +41,11 @@ def test_task_finishes_with_the_end_condition_everywhere(reference):
     assert summary["coverage"] >= 0.98
     assert summary["regions_meeting_end_condition"] == summary["subtasks"]
     assert summary["mean_fill_ratio"] > 0 and summary["cycles"] > 0
+    # the machine's limit over the median cycle: below 1 (no cycle beats the kinematic bound)
+    phases = summary["cycle_phases_median_s"]
+    assert 0 < summary["cycle_efficiency"] < 1
+    assert summary["cycle_limit_s"] < summary["median_cycle_s"]
+    assert phases["dig"] > 0 and phases["transfer"] > 0
     assert abs(summary["soil_budget_relative_error"]) < 1e-9
     for name in (
         "plan.json",

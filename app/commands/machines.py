@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from rich.console import Console
 from rich.table import Table
 
 from app.commands.common import add_machine_options, print_json
+from base.errors import InputError
 from skills.catalogue import load_catalogue
 from skills.cycle_limit import cycle_limit
 from skills.machine_model import MachineModel
+from skills.urdf import urdf
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -23,11 +26,23 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="each machine's limit: the kinematic lower bound of a dig-dump cycle with a 90 deg "
         "swing to a truck and to a spoil heap (skills/cycle_limit.py)",
     )
+    p.add_argument(
+        "--urdf",
+        metavar="NAME",
+        help="print machine NAME's URDF robot description (skills/urdf.py) and exit",
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     catalogue = load_catalogue(args.machines)
+    if args.urdf:
+        if args.urdf not in catalogue:
+            raise InputError(
+                f"unknown machine '{args.urdf}'", field="--urdf", valid=", ".join(catalogue)
+            )
+        sys.stdout.write(urdf(catalogue[args.urdf]))
+        return 0
     if args.cycle:
         return print_cycle_limits(list(catalogue.values()), as_json=args.json)
     if args.json:

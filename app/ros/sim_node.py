@@ -41,6 +41,7 @@ from base.errors import DigsiteError, LinkError
 from base.geometry import Pose2D
 from skills.catalogue import JOINTS
 from skills.machine import BasePath, Handle, JointTrajectory, Observation, TrackCommand
+from skills.urdf import urdf
 
 log = logging.getLogger("digsite.ros.sim")
 
@@ -159,8 +160,18 @@ class SimNode:
             rel: publisher(
                 node, self.topics.name(rel), self.topics.type_of(rel), self.topics.qos_of(rel)
             )
-            for rel in ("points", "joint_states", "pose", "bucket_load", "joint_trajectory/status")
+            for rel in (
+                "points",
+                "joint_states",
+                "pose",
+                "bucket_load",
+                "joint_trajectory/status",
+                "robot_description",
+            )
         }
+        model = getattr(machine, "model", None)
+        if model is not None:  # latched: a viewer that joins later still gets it
+            self._publish("robot_description", cv.string_msg(urdf(model)))
         self._clock_pub = (
             publisher(node, "/clock", "rosgraph_msgs/msg/Clock", QosKind.SENSOR)
             if publish_clock

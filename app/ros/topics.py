@@ -27,6 +27,8 @@ EXCAVATOR_TOPICS: dict[str, tuple[str, QosKind]] = {
     "plan/markers": ("visualization_msgs/msg/MarkerArray", QosKind.LATCHED),
     "tree/xml": ("std_msgs/msg/String", QosKind.LATCHED),
     "tree/status": ("std_msgs/msg/String", QosKind.STATUS),
+    # the machine's URDF (skills.urdf), latched, as robot_state_publisher reads it
+    "robot_description": ("std_msgs/msg/String", QosKind.LATCHED),
 }
 
 SITE_TOPICS: dict[str, tuple[str, QosKind]] = {

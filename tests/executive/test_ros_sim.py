@@ -23,7 +23,8 @@ PEER = Path(__file__).with_name("ros_peer.py")
 
 
 @pytest.fixture(scope="module")
-def machine():
+def session():
+    """(the executive's ROS runtime, its RosMachine) against the simulator in another process."""
     from skills.mpc import MPCTracker
 
     domain = 1 + secrets.randbelow(101)  # not seeded: concurrent runs must not share a domain
@@ -41,7 +42,7 @@ def machine():
                 model = get_machine("cat-320")
                 m = RosMachine(ros.node, "ex1", model, tracker_factory=lambda: MPCTracker(model))
                 m.wait_ready(timeout_s=20.0)
-                yield m
+                yield ros, m
                 m.close()
         finally:
             assert peer.stdin is not None
@@ -51,6 +52,38 @@ def machine():
             except subprocess.TimeoutExpired:
                 peer.kill()
                 raise
+
+
+@pytest.fixture(scope="module")
+def machine(session):
+    return session[1]
+
+
+def test_robot_description_is_the_machines_urdf_latched(session, tmp_path) -> None:
+    import urchin
+
+    from app.ros.qos import QosKind
+    from app.ros.runtime import subscription
+
+    ros, _ = session
+    got: list[str] = []
+    # subscribed long after the simulator published it: only a latched topic delivers it
+    sub = subscription(
+        ros.node,
+        "/ex1/robot_description",
+        "std_msgs/msg/String",
+        QosKind.LATCHED,
+        lambda msg: got.append(msg.data),
+    )
+    deadline = time.monotonic() + 10.0
+    while not got:
+        assert time.monotonic() < deadline, "no robot_description within 10 s"
+        time.sleep(0.05)
+    ros.node.destroy_subscription(sub)
+    path = tmp_path / "ex1.urdf"
+    path.write_text(got[0])
+    robot = urchin.URDF.load(str(path))
+    assert [j.name for j in robot.actuated_joints] == ["swing", "boom", "stick", "bucket"]
 
 
 def _wait_done(handle, timeout_s: float) -> None:

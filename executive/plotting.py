@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -20,8 +21,16 @@ def _pyplot() -> Any:
     return plt
 
 
-def plot_plan(plan: Plan, path: str | Path, *, title: str | None = None) -> Path:
-    """Draw zone, sub-task regions, route points (work vs transit) and the base path to a PNG."""
+def plot_plan(
+    plan: Plan,
+    path: str | Path,
+    *,
+    title: str | None = None,
+    shares: Mapping[str, str] | None = None,
+) -> Path:
+    """Draw zone, sub-task regions, route points (work vs transit) and the base path to a PNG;
+    with ``shares`` (sub-task id -> excavator, ``executive.team``) regions take their
+    excavator's colour instead of their route point's."""
     plt = _pyplot()
     from matplotlib.patches import Polygon
 
@@ -34,11 +43,16 @@ def plot_plan(plan: Plan, path: str | Path, *, title: str | None = None) -> Path
     ax.add_patch(Polygon(zone, closed=True, fill=False, ec="red", lw=2.0, label="task zone"))
     cmap = plt.get_cmap("viridis")
     work = [rp for rp in plan.route_points if rp.kind is RouteKind.WORK]
+    team = sorted(set(shares.values())) if shares else []
+    for exc, colour in zip(team, plt.get_cmap("tab10").colors, strict=False):
+        ax.add_patch(Polygon(np.zeros((3, 2)), fc=(*colour[:3], 0.35), ec=colour, label=exc))
     for k, rp in enumerate(work):
         colour = cmap(k / max(1, len(work) - 1))
         for sub in rp.subtasks:
             if sub.layer != 1:
                 continue
+            if shares:
+                colour = plt.get_cmap("tab10").colors[team.index(shares[sub.id]) % 10]
             poly = np.asarray(sub.region.polygon_map)
             if len(poly) >= 3:
                 ax.add_patch(Polygon(poly, closed=True, fc=(*colour[:3], 0.18), ec=colour, lw=0.8))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from rich.console import Console
@@ -16,6 +17,7 @@ from executive.compiler import export_tree_xml
 from executive.kinds import load_task
 from executive.planner import plan_task
 from executive.plotting import plot_plan
+from executive.team import Share, divide_plan, shares_by_subtask
 from skills.catalogue import get_machine
 
 
@@ -30,6 +32,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print only the plan JSON on stdout")
     p.add_argument("-o", "--output", metavar="plan.json", help="write the plan JSON to a file")
     p.add_argument("--plot", metavar="plan.png", help="draw the plan's top view to a PNG")
+    p.add_argument(
+        "--team",
+        metavar="EXC1,EXC2,...",
+        help="divide the task between these excavators (executive/team.py): print each share; "
+        "--plot colours the regions by share",
+    )
     p.add_argument(
         "--tree-xml",
         metavar="out.xml",
@@ -54,15 +62,32 @@ def run(args: argparse.Namespace) -> int:
     if args.output:
         Path(args.output).parent.mkdir(parents=True, exist_ok=True)
         Path(args.output).write_text(plan.to_json() + "\n", encoding="utf-8")
+    shares = divide_plan(plan, [e.strip() for e in args.team.split(",")]) if args.team else ()
     if args.plot:
-        plot_plan(plan, args.plot)
+        plot_plan(plan, args.plot, shares=shares_by_subtask(shares) if shares else None)
     if args.tree_xml:
         export_tree_xml(plan, args.tree_xml)
     if args.json:
         sys.stdout.write(plan.to_json() + "\n")
     else:
         print_table(plan)
+        if shares:
+            print_shares(shares)
     return 0
+
+
+def print_shares(shares: Sequence[Share]) -> None:
+    table = Table(title="the task's division between the team")
+    for col in ("excavator", "route points", "sub-tasks", "volume [m3]"):
+        table.add_column(col)
+    for s in shares:
+        table.add_row(
+            s.excavator,
+            f"{s.route_points[0]}..{s.route_points[-1]}",
+            str(len(s.subtask_ids)),
+            f"{s.volume_m3:.1f}",
+        )
+    Console().print(table)
 
 
 def print_table(plan: Plan) -> None:

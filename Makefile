@@ -10,11 +10,15 @@ PYTEST_ARGS ?= -n 2
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+PLUGIN := tests/plugins/digsite_example_plugin
+
+$(STAMP): pyproject.toml $(PLUGIN)/pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; digsite needs Python 3.11 (set PYTHON=...)" >&2; exit 2; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[all,dev]' --config-settings editable_mode=compat
+	# the example plugin the tests load through its digsite.nodes entry point (docs/extending.md)
+	$(BIN)/python -m pip install --quiet --no-deps -e $(PLUGIN) --config-settings editable_mode=compat
 	touch $(STAMP)
 
 demo: install

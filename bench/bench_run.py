@@ -18,6 +18,7 @@ from bench import Ctx, benchmark
 from executive.compiler import compile_plan
 from executive.runner import tick_root
 from trees.clock import ManualClock
+from trees.dry import DryWorld, dry_registry
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -80,9 +81,6 @@ def run_rtf(ctx: Ctx) -> dict[str, Any]:
 
 @benchmark("tick")
 def tick(ctx: Ctx) -> dict[str, Any]:
-    sys.path.insert(0, str(ROOT))
-    from tests.trees.helpers import DryWorld, dry_registry
-
     plan = make_plan(str(ROOT / "examples/paper_large_pile.yaml"), None, [])
     world = DryWorld(
         route_points={rp.index: [s.id for s in rp.subtasks] for rp in plan.route_points}, cycles=3

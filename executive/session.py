@@ -45,6 +45,7 @@ from sim.render import render_world
 from skills.catalogue import MachineModel, get_machine
 from skills.cycle_limit import cycle_limit
 from trees.context import CycleRecord, ExcavatorContext, RunControl, RunRecords
+from trees.palette import refuse_foreign, with_palettes
 from trees.xml import load_tree
 
 EXCAVATOR_ID = "exc1"
@@ -58,6 +59,7 @@ class RunConfig:
     machine: str | None = None
     machine_dirs: tuple[str, ...] = ()
     tree_path: str | None = None
+    nodes_models: tuple[str, ...] = ()  # palettes declaring foreign nodes (refused, named)
     seed: int = 0
     resolution_m: float = 0.1
     realtime: bool = False
@@ -359,7 +361,11 @@ def start(cfg: RunConfig, observers: Sequence[RunObserver] = ()) -> dict[str, An
         field="--machine" if cfg.machine else "machine",
     )
     if cfg.tree_path:
-        load_tree(cfg.tree_path, namespace=f"/{EXCAVATOR_ID}/", instantiate=False)  # validate
+        registry = with_palettes(cfg.nodes_models)
+        # validate, and refuse a tree of foreign nodes naming every one of them
+        refuse_foreign(
+            load_tree(cfg.tree_path, registry, namespace=f"/{EXCAVATOR_ID}/", instantiate=False)
+        )
     plan = plan_task(task, model)
     out.mkdir(parents=True, exist_ok=True)
     (out / "plan.json").write_text(plan.to_json() + "\n", encoding="utf-8")
@@ -411,6 +417,7 @@ def resume(
         **{
             **meta["config"],
             "machine_dirs": tuple(meta["config"]["machine_dirs"]),
+            "nodes_models": tuple(meta["config"].get("nodes_models", ())),
             "out_dir": str(run_dir),
             "progress": progress,
         }

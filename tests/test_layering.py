@@ -13,8 +13,6 @@ import ast
 from functools import cache
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 LAYERS = {
     "base": 0,
@@ -161,11 +159,6 @@ def test_function_level_imports_only_load_extras_lazily() -> None:
     assert not bad, f"{len(bad)} function-level imports that load no extra:\n" + "\n".join(bad)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bench/bench_run.py imports the dry-run leaves of tests/trees/helpers.py until they "
-    "move into the package (trees/dry.py, issue 11); strict, so the fix must remove this mark",
-)
 def test_nothing_imports_the_tests() -> None:
     bad = [
         f"{path.relative_to(ROOT)}:{line}: imports {name}"

@@ -4,8 +4,8 @@ Every leaf follows the py_trees lifecycle: ``__init__`` takes its ports only, ``
 receives the ``trees.context.ExcavatorContext`` (machine, plan, operator commands, records),
 ``initialise`` starts work on the machine, ``update`` polls and returns at once, ``terminate``
 cancels what still runs. Motion leaves also stop the machine when a ``PauseUnless`` guard
-pauses them and start again from where the machine is when it resumes. Ports and their types
-are declared in ``trees/leaves.py``.
+pauses them and start again from where the machine is when it resumes. Each leaf class carries
+its ports and their types as ``SPEC``; the registry (``trees/registry.py``) collects them.
 """
 
 from __future__ import annotations
@@ -22,7 +22,9 @@ from skills import bmsp, mrsp, primitives
 from skills.machine import Handle, HandleStatus, Observation
 from trees.context import CycleRecord
 from trees.leaf import Leaf
+from trees.leaves import MAX_AGE_PORT, in_port, inout_port, out_port
 from trees.ports import PortBinding
+from trees.specs import LeafSpec
 
 RUNNING, SUCCESS, FAILURE = Status.RUNNING, Status.SUCCESS, Status.FAILURE
 
@@ -62,6 +64,10 @@ class ContextLeaf(Leaf):
 
 
 class EStopClear(ContextLeaf):
+    SPEC = LeafSpec(
+        "EStopClear", "Condition", description="SUCCESS while no emergency stop is engaged"
+    )
+
     def update(self) -> Status:
         if self.ctx.control.estop:
             return self.fail(self.ctx.control.reason or "emergency stop")
@@ -69,6 +75,12 @@ class EStopClear(ContextLeaf):
 
 
 class NotPaused(ContextLeaf):
+    SPEC = LeafSpec(
+        "NotPaused",
+        "Condition",
+        description="SUCCESS while the operator has not paused this machine",
+    )
+
     def update(self) -> Status:
         if self.ctx.control.paused:
             return self.fail(self.ctx.control.reason or "paused by the operator")
@@ -76,6 +88,13 @@ class NotPaused(ContextLeaf):
 
 
 class LocalisationHealthy(ContextLeaf):
+    SPEC = LeafSpec(
+        "LocalisationHealthy",
+        "Condition",
+        ports=(MAX_AGE_PORT,),
+        description="SUCCESS while the base pose is fresh and valid",
+    )
+
     def update(self) -> Status:
         obs = self.observe()
         age = obs.time_s - obs.base.stamp_s
@@ -87,6 +106,13 @@ class LocalisationHealthy(ContextLeaf):
 
 
 class LidarAlive(ContextLeaf):
+    SPEC = LeafSpec(
+        "LidarAlive",
+        "Condition",
+        ports=(MAX_AGE_PORT,),
+        description="SUCCESS while LiDAR point clouds keep arriving",
+    )
+
     def update(self) -> Status:
         obs = self.observe()
         if not obs.lidar_ok or obs.cloud is None:
@@ -101,6 +127,13 @@ class LidarAlive(ContextLeaf):
 
 
 class NextRoutePoint(ContextLeaf):
+    SPEC = LeafSpec(
+        "NextRoutePoint",
+        "Action",
+        ports=(out_port("route_point", int, "index of the route point to work next"),),
+        description="pop the next route point of the plan; FAILURE when none is left",
+    )
+
     def update(self) -> Status:
         index = self.ctx.cursor.next_route_point()
         if index is None:
@@ -110,6 +143,16 @@ class NextRoutePoint(ContextLeaf):
 
 
 class NextSubtask(ContextLeaf):
+    SPEC = LeafSpec(
+        "NextSubtask",
+        "Action",
+        ports=(
+            in_port("route_point", int, "route point whose sub-tasks to pop"),
+            out_port("subtask", str, "ID of the sub-task to work next"),
+        ),
+        description="pop the next sub-task of a route point; FAILURE when none is left",
+    )
+
     def update(self) -> Status:
         sid = self.ctx.cursor.next_subtask(int(self.ports.get("route_point")))
         if sid is None:
@@ -123,6 +166,13 @@ class NextSubtask(ContextLeaf):
 
 class SubtaskDone(ContextLeaf):
     """SUCCESS once the sub-task's end condition holds (or the journal says it was finished)."""
+
+    SPEC = LeafSpec(
+        "SubtaskDone",
+        "Condition",
+        ports=(in_port("subtask", str, "sub-task ID"),),
+        description="SUCCESS once the sub-task's end condition holds",
+    )
 
     def update(self) -> Status:
         sid = str(self.ports.get("subtask"))
@@ -158,6 +208,16 @@ class SubtaskDone(ContextLeaf):
 class FindAttackPoint(ContextLeaf):
     """Point of attack and dig parameters for the next pass (paper 4.1.1, 4.1.2)."""
 
+    SPEC = LeafSpec(
+        "FindAttackPoint",
+        "Action",
+        ports=(
+            in_port("subtask", str, "sub-task ID"),
+            out_port("dig_params", "any", "dig motion parameters for Dig"),
+        ),
+        description="find the point of attack in the sub-task region (MRSP)",
+    )
+
     def update(self) -> Status:
         sid = str(self.ports.get("subtask"))
         sub = self.ctx.subtask(sid)
@@ -190,6 +250,13 @@ class FindAttackPoint(ContextLeaf):
 class ReduceDepth(ContextLeaf):
     """Recovery for a stalled dig: the next attempt penetrates shallower."""
 
+    SPEC = LeafSpec(
+        "ReduceDepth",
+        "Action",
+        ports=(inout_port("penetration_scale", float, "penetration scale to lower", default=1.0),),
+        description="recovery for a stalled dig: lower the penetration scale",
+    )
+
     def update(self) -> Status:
         scale = float(self.ports.get("penetration_scale")) * PENETRATION_STEP
         if scale < MIN_PENETRATION_SCALE:
@@ -202,6 +269,16 @@ class ReduceDepth(ContextLeaf):
 
 class WaitForTruck(ContextLeaf):
     """Wait (RUNNING, not failing) until a truck is spotted at this excavator, up to a timeout."""
+
+    SPEC = LeafSpec(
+        "WaitForTruck",
+        "Action",
+        ports=(
+            in_port("timeout_s", float, "how long to wait [s]", default=600.0),
+            out_port("truck", "any", "the spotted truck's bed"),
+        ),
+        description="wait until a truck is spotted at this excavator",
+    )
 
     def initialise(self) -> None:
         self.t0 = self.ctx.now()
@@ -219,6 +296,13 @@ class WaitForTruck(ContextLeaf):
 
 
 class WaitForLidar(ContextLeaf):
+    SPEC = LeafSpec(
+        "WaitForLidar",
+        "Action",
+        ports=(in_port("timeout_s", float, "how long to wait [s]", default=30.0),),
+        description="wait until LiDAR point clouds arrive again",
+    )
+
     def initialise(self) -> None:
         self.t0 = self.ctx.now()
 
@@ -301,6 +385,21 @@ class MotionLeaf(ContextLeaf):
 
 
 class Dig(MotionLeaf):
+    SPEC = LeafSpec(
+        "Dig",
+        "Action",
+        ports=(
+            in_port("dig_params", "any", "dig motion parameters from FindAttackPoint"),
+            in_port(
+                "penetration_scale",
+                float,
+                "scale of the penetration depth (recovery lowers it)",
+                default=1.0,
+            ),
+        ),
+        description="run one dig motion primitive",
+    )
+
     primitive = "dig"
 
     def start(self) -> Handle | None:
@@ -409,6 +508,16 @@ class Dump(MotionLeaf):
     the next dump plans on the current scan plus those points.
     """
 
+    SPEC = LeafSpec(
+        "Dump",
+        "Action",
+        ports=(
+            in_port("subtask", str, "sub-task ID (its dump spec)"),
+            in_port("truck", "any", "the truck bed to dump into (truck mode)", required=False),
+        ),
+        description="run one dump motion primitive (fixed, floating or truck mode)",
+    )
+
     primitive = "dump"
 
     def start(self) -> Handle | None:
@@ -472,6 +581,17 @@ class Dump(MotionLeaf):
 class BaseMove(MotionLeaf):
     """Drive to a route point along the BMSP's path (paper 4.2), tracked by the machine's MPC."""
 
+    SPEC = LeafSpec(
+        "BaseMove",
+        "Action",
+        ports=(
+            in_port("route_point", int, "index of the target route point"),
+            in_port("backend", str, "base path planner", default="hybrid_astar"),
+            out_port("path_length_m", float, "length of the driven path [m]", required=False),
+        ),
+        description="drive the base to a route point (BMSP)",
+    )
+
     primitive = "base_move"
 
     def start(self) -> Handle | None:
@@ -512,6 +632,13 @@ class BaseMove(MotionLeaf):
 class Replan(ContextLeaf):
     """Recovery for a blocked base path: the next attempt plans around what the LiDAR sees
     instead of taking the planner's nominal path."""
+
+    SPEC = LeafSpec(
+        "Replan",
+        "Action",
+        ports=(in_port("route_point", int, "index of the target route point"),),
+        description="recovery for a blocked base path: plan again around obstacles",
+    )
 
     def update(self) -> Status:
         index = int(self.ports.get("route_point"))

@@ -225,16 +225,21 @@ Factory = str | Callable[..., Any]
 class LeafSpec:
     """A registered leaf: its BT.CPP ID, kind, ports and the factory that builds it.
 
-    ``factory`` is a ``"module:Class"`` string imported on first use (so registering a skill
-    never imports its heavy dependencies), or a callable (test registries). It is called as
-    ``factory(name=..., ports=PortBinding)``.
+    A leaf class carries its spec as ``SPEC = LeafSpec("Dig", "Action", ports=...)`` with no
+    factory: registering the class fills it in as the class's ``"module:Class"`` string.
+    ``factory`` is such a string (imported on first use), or a callable (test registries). It
+    is called as ``factory(name=..., ports=PortBinding)``. ``origin`` says who declared the
+    leaf (``digsite``, a plugin's entry point, a palette file); a leaf that is not
+    ``runnable`` (declared by a foreign palette) validates but cannot be instantiated.
     """
 
     id: str
     kind: LeafKind
-    factory: Factory
+    factory: Factory = ""
     ports: tuple[PortSpec, ...] = ()
     description: str = ""
+    origin: str = "digsite"
+    runnable: bool = True
     _by_name: dict[str, PortSpec] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -242,7 +247,11 @@ class LeafSpec:
             raise ValueError(f"leaf id {self.id!r} must be an identifier")
         if self.kind not in ("Action", "Condition"):
             raise ValueError(f"leaf {self.id!r}: kind must be 'Action' or 'Condition'")
-        if isinstance(self.factory, str) and not re.match(r"^[\w.]+:[\w.]+$", self.factory):
+        if (
+            isinstance(self.factory, str)
+            and self.factory
+            and not re.match(r"^[\w.]+:[\w.]+$", self.factory)
+        ):
             raise ValueError(
                 f"leaf {self.id!r}: factory must be 'module:Class', got {self.factory!r}"
             )
@@ -266,6 +275,16 @@ class LeafSpec:
         if callable(self.factory):
             return self.factory
 
+        if not self.runnable:
+            raise RegistryError(
+                f"leaf '{self.id}' is declared by {self.origin} but digsite has no "
+                "implementation of it (a foreign node: it validates, it cannot run)"
+            )
+        if not self.factory:
+            raise RegistryError(
+                f"leaf '{self.id}' has no factory: register the class that carries it as "
+                "SPEC (trees.registry.SkillRegistry.register_leaf)"
+            )
         module_name, _, attr = self.factory.partition(":")
         try:
             obj: Any = importlib.import_module(module_name)
@@ -276,3 +295,45 @@ class LeafSpec:
                 f"leaf '{self.id}': cannot import its factory '{self.factory}': {exc}"
             ) from exc
         return obj
+
+
+ControlKind = Literal["Control", "Decorator"]
+
+
+@dataclass(frozen=True)
+class ControlSpec:
+    """A registered control or decorator (a node with children): ID, kind, literal parameters.
+
+    ``factory`` (a ``"module:Class"`` string or a callable) is called as
+    ``factory(name=..., children=[...], **params)`` for a Control and
+    ``factory(name=..., child=..., **params)`` for a Decorator, and returns a py_trees
+    ``Behaviour``. Its ports are parameters: literals checked against their types when the tree
+    is loaded (as BT.CPP's standard nodes take them). ``runnable=False``: declared by a foreign
+    palette, it validates but cannot be built to run.
+    """
+
+    id: str
+    kind: ControlKind
+    factory: Factory = ""
+    ports: tuple[PortSpec, ...] = ()
+    min_children: int = 1
+    max_children: int | None = None
+    description: str = ""
+    origin: str = "digsite"
+    runnable: bool = True
+
+    def __post_init__(self) -> None:
+        if not IDENTIFIER.match(self.id):
+            raise ValueError(f"node id {self.id!r} must be an identifier")
+        if self.kind not in ("Control", "Decorator"):
+            raise ValueError(f"node {self.id!r}: kind must be 'Control' or 'Decorator'")
+        if self.kind == "Decorator" and (self.min_children, self.max_children) != (1, 1):
+            object.__setattr__(self, "min_children", 1)
+            object.__setattr__(self, "max_children", 1)
+        if self.runnable and not self.factory:
+            raise ValueError(f"node {self.id!r}: a runnable control needs a factory")
+        object.__setattr__(self, "ports", tuple(self.ports))
+
+    def load_factory(self) -> Callable[..., Any]:
+        """Import the factory (``"module:Class"``) or return the callable."""
+        return LeafSpec(self.id, "Action", self.factory, origin=self.origin).load_factory()

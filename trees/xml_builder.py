@@ -135,8 +135,14 @@ class Builder:
             return None
         texts = self.port_texts(el, node_id)
         name = el.attrs.get("name", node_id)
+        if self.instantiate and self.registry.is_foreign(node_id):
+            self.foreign(el, node_id, scope, stack)
+            return None
         if node_id in STANDARD:
             return self.standard(STANDARD[node_id], el, name, texts, scope, stack)
+        control = self.registry.control(node_id)
+        if control is not None:
+            return self.standard(control, el, name, texts, scope, stack)
         if node_id in BUILTIN_LEAVES:
             return self.leaf(BUILTIN_LEAVES[node_id], el, name, texts, scope, builtin=True)
         if node_id in self.registry:
@@ -180,6 +186,9 @@ class Builder:
     def kind_of(self, node_id: str) -> str | None:
         if node_id in STANDARD:
             return STANDARD[node_id].kind
+        control = self.registry.control(node_id)
+        if control is not None:
+            return control.kind
         if node_id in BUILTIN_LEAVES:
             return BUILTIN_LEAVES[node_id].kind
         if node_id in self.registry:
@@ -212,7 +221,13 @@ class Builder:
         elif node_id in UNSUPPORTED:
             self.error(el, f"{node_id}: {UNSUPPORTED[node_id]}", valid=self.valid_ids())
         else:
-            options = [*STANDARD, *BUILTIN_LEAVES, *self.registry.ids(), *self.doc.trees]
+            options = [
+                *STANDARD,
+                *BUILTIN_LEAVES,
+                *self.registry.ids(),
+                *(c.id for c in self.registry.control_specs()),
+                *self.doc.trees,
+            ]
             self.error(
                 el,
                 f"unknown node '{node_id}'{did_you_mean(node_id, options)}",
@@ -220,11 +235,25 @@ class Builder:
             )
 
     def valid_ids(self) -> str:
+        controls = [c.id for c in self.registry.control_specs()]
         return (
             f"standard nodes: {', '.join([*STANDARD, *BUILTIN_LEAVES])}; registered leaves: "
-            f"{', '.join(self.registry.ids())}; SubTree IDs: "
-            f"{', '.join(self.doc.trees) or 'none'}"
+            f"{', '.join(self.registry.ids())}; "
+            + (f"registered controls: {', '.join(controls)}; " if controls else "")
+            + f"SubTree IDs: {', '.join(self.doc.trees) or 'none'}"
         )
+
+    def foreign(self, el: XmlElement, node_id: str, scope: Scope, stack: list[str]) -> None:
+        """A node a palette declares but digsite cannot run: refused (with those below it)."""
+        self.error(
+            el,
+            f"{node_id} cannot run: it is a foreign node (declared by "
+            f"{self.registry.origin(node_id)}) that digsite has no implementation of",
+            valid="a tree of digsite's nodes (digsite trees nodes-model); foreign nodes "
+            "only validate (digsite trees validate --nodes-model)",
+        )
+        for child in el.children:
+            self.node(child, scope, stack)
 
     def children_count(self, spec: StandardNode, el: XmlElement) -> bool:
         n, lo, hi = len(el.children), spec.min_children, spec.max_children
@@ -250,7 +279,9 @@ class Builder:
         stack: list[str],
     ) -> Behaviour | None:
         before = len(self.errors)
-        bound = bind_ports(spec.id, spec.ports, texts, scope, literal_only=True)
+        # a foreign control's ports may point at the blackboard: it is only validated
+        foreign = self.registry.is_foreign(spec.id)
+        bound = bind_ports(spec.id, spec.ports, texts, scope, literal_only=not foreign)
         for p in bound.problems:
             self.error(el, p.message, field=p.field, valid=p.valid)
         counted = self.children_count(spec, el)

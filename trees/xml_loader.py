@@ -45,7 +45,11 @@ class LoadedTree:
 
 
 def _reserved(registry: SkillRegistry) -> set[str]:
-    return {*STANDARD, *BUILTIN_LEAVES, *UNSUPPORTED, *registry.ids(), *EXPLICIT, "SubTree", "root"}
+    controls = {c.id for c in registry.control_specs()}
+    return {*STANDARD, *BUILTIN_LEAVES, *UNSUPPORTED, *registry.ids(), *controls, *EXPLICIT} | {
+        "SubTree",
+        "root",
+    }
 
 
 def _main_tree(doc: TreeDocument, main_tree_id: str | None) -> str:

@@ -9,7 +9,13 @@ from pathlib import Path
 from typing import Any
 
 from app.commands.common import add_backend_option, add_machine_options
-from app.observers.options import add_observer_options, close_all, run_observers
+from app.commands.trees import add_nodes_model_option
+from app.observers.options import (
+    add_groot_options,
+    add_observer_options,
+    close_all,
+    run_observers,
+)
 from base.errors import InputError
 from executive import session
 
@@ -24,6 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("task", nargs="?", metavar="TASK.yaml")
     add_machine_options(p)
     p.add_argument("--tree", metavar="FILE.xml", help="run an authored BehaviorTree.CPP v4 tree")
+    add_nodes_model_option(p)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", metavar="DIR", help="run directory (default out/run-<task>)")
     p.add_argument("--resume", metavar="DIR", help="continue the killed run in DIR")
@@ -48,6 +55,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true")
 
     add_observer_options(p)  # --record, --mavlink and its options (docs/recording.md, mavlink.md)
+    add_groot_options(p)  # --groot [PORT]: live monitoring in Groot2's protocol
     p.set_defaults(func=run)
 
 
@@ -81,6 +89,7 @@ def _start_or_resume(
             machine=args.machine,
             machine_dirs=tuple(args.machines),
             tree_path=args.tree,
+            nodes_models=tuple(args.nodes_model),
             seed=args.seed,
             resolution_m=args.resolution,
             realtime=args.realtime,

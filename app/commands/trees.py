@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from base.errors import TreeFileError, TreeFileErrors
 from trees.display import ascii_tree, dot_tree, render_png
+from trees.palette import with_palettes
 from trees.registry import REGISTRY, nodes_model_xml
 from trees.xml import load_tree, validate_file
 from trees.xml_document import library_dir
@@ -30,6 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     v.add_argument("files", nargs="+", metavar="FILE")
     _tree_dirs(v)
+    add_nodes_model_option(v)
     v.set_defaults(func=run_validate)
 
     s = tsub.add_parser("show", help="draw a tree (ascii; optionally DOT and PNG)")
@@ -38,9 +41,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--dot", metavar="out.dot", help="also write Graphviz DOT")
     s.add_argument("--png", metavar="out.png", help="also draw a PNG (matplotlib)")
     _tree_dirs(s)
+    add_nodes_model_option(s)
     s.set_defaults(func=run_show)
 
-    m = tsub.add_parser("nodes-model", help="Groot2 palette: TreeNodesModel of every leaf")
+    m = tsub.add_parser(
+        "nodes-model",
+        help="Groot2 palette: TreeNodesModel of every leaf and control (plugins' too)",
+    )
     m.add_argument("-o", "--output", metavar="FILE", help="write to a file instead of stdout")
     m.set_defaults(func=run_nodes_model)
 
@@ -56,6 +63,23 @@ def _tree_dirs(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_nodes_model_option(p: argparse.ArgumentParser) -> None:
+    """``--nodes-model PALETTE.xml`` (repeatable): declare another executive's nodes."""
+    p.add_argument(
+        "--nodes-model",
+        metavar="PALETTE.xml",
+        action="append",
+        default=[],
+        help="declare every node of this TreeNodesModel file (Action, Condition, Control, "
+        "Decorator, with ports), e.g. Nav2's nav2_tree_nodes.xml; trees using them validate "
+        "but cannot run; repeatable",
+    )
+
+
+def _registry(args: argparse.Namespace) -> Any:
+    return with_palettes(args.nodes_model) if args.nodes_model else REGISTRY
+
+
 def _dirs(args: argparse.Namespace, file: str) -> list[Path] | None:
     if not args.tree_dir:
         return None
@@ -64,10 +88,11 @@ def _dirs(args: argparse.Namespace, file: str) -> list[Path] | None:
 
 
 def run_validate(args: argparse.Namespace) -> int:
+    registry = _registry(args)
     failed = 0
     for file in args.files:
         try:
-            loaded = validate_file(file, tree_dirs=_dirs(args, file))
+            loaded = validate_file(file, registry, tree_dirs=_dirs(args, file))
         except TreeFileErrors as exc:
             failed += 1
             for error in exc.errors:
@@ -86,7 +111,11 @@ def run_validate(args: argparse.Namespace) -> int:
 
 def run_show(args: argparse.Namespace) -> int:
     loaded = load_tree(
-        args.file, tree_dirs=_dirs(args, args.file), main_tree_id=args.tree, instantiate=False
+        args.file,
+        _registry(args),
+        tree_dirs=_dirs(args, args.file),
+        main_tree_id=args.tree,
+        instantiate=False,
     )
     for warning in loaded.warnings:
         print(f"digsite: warning: {warning}", file=sys.stderr)
@@ -106,7 +135,8 @@ def run_nodes_model(args: argparse.Namespace) -> int:
     if args.output:
         Path(args.output).parent.mkdir(parents=True, exist_ok=True)
         Path(args.output).write_text(text, encoding="utf-8")
-        print(f"wrote {args.output} ({len(REGISTRY)} leaves)")
+        controls = len(REGISTRY.control_specs())
+        print(f"wrote {args.output} ({len(REGISTRY)} leaves, {controls} plugin controls)")
     else:
         sys.stdout.write(text)
     return 0

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from app.mavlink import check_url
+from app.observers.groot import GrootObserver
 from app.observers.recording import RecordingObserver
 from app.observers.telemetry import DEFAULT_ORIGIN, MavlinkObserver, MavlinkOptions
 from base.errors import InputError
@@ -121,7 +122,29 @@ def run_observers(args: argparse.Namespace) -> list[Any]:
     options = mavlink_options(args)
     if options is not None:
         observers.append(MavlinkObserver(options))
+    if getattr(args, "groot", None) is not None:
+        observers.append(GrootObserver(args.groot, host=args.groot_host))
     return observers
+
+
+def add_groot_options(p: argparse.ArgumentParser) -> None:
+    """``--groot [PORT]`` and ``--groot-host``: serve the running tree to Groot2 clients."""
+    p.add_argument(
+        "--groot",
+        nargs="?",
+        type=int,
+        const=1667,
+        default=None,
+        metavar="PORT",
+        help="serve the running tree over ZeroMQ in Groot2's protocol (REP on PORT, default "
+        "1667, PUB on PORT+1) for Groot2 or `btview snapshot --source groot2://HOST:PORT`",
+    )
+    p.add_argument(
+        "--groot-host",
+        default="127.0.0.1",
+        metavar="HOST",
+        help="address to serve Groot2 on (default 127.0.0.1; * for every interface)",
+    )
 
 
 def close_all(observers: list[Any]) -> None:

@@ -31,9 +31,11 @@ EXPECTED_LEAVES = {
 
 
 def test_registry_holds_digsite_leaves_with_lazy_factories():
-    assert set(REGISTRY.ids()) == EXPECTED_LEAVES
+    own = {s.id for s in REGISTRY if s.origin == "digsite"}
+    assert own == EXPECTED_LEAVES
     for spec in REGISTRY:
-        assert spec.factory == f"trees.behaviours:{spec.id}"
+        if spec.origin == "digsite":
+            assert spec.factory == f"trees.behaviours:{spec.id}"
     assert "Dig" in REGISTRY and "Dug" not in REGISTRY
     dig = REGISTRY.get("Dig")
     assert dig.port("penetration_scale").default == 1.0
@@ -63,7 +65,9 @@ def test_nodes_model_lists_every_leaf_and_custom_control_with_typed_ports():
     assert root.tag == "root" and root.attrs["BTCPP_format"] == "4"
     (model,) = root.children
     by_id = {e.attrs["ID"]: e for e in model.children}
-    assert EXPECTED_LEAVES | {"RecoveryNode", "PauseUnless", "RepeatUntil"} == set(by_id)
+    plugins = {s.id for s in REGISTRY if s.origin != "digsite"}
+    plugins |= {c.id for c in REGISTRY.control_specs()}
+    assert EXPECTED_LEAVES | {"RecoveryNode", "PauseUnless", "RepeatUntil"} | plugins == set(by_id)
     assert "Sequence" not in by_id  # Groot2 knows the builtins
     assert by_id["LidarAlive"].tag == "Condition" and by_id["Dig"].tag == "Action"
     assert by_id["RecoveryNode"].tag == "Control"
@@ -82,6 +86,26 @@ def test_with_factories_keeps_specs():
     dry = dry_registry(DryWorld())
     assert dry.ids() == REGISTRY.ids()
     assert dry.get("Dig").ports == REGISTRY.get("Dig").ports
+
+
+def test_check_leaf_over_the_whole_registry():
+    """Every registered leaf, digsite's and the installed plugins', builds and conforms."""
+    assert len(REGISTRY) >= len(EXPECTED_LEAVES)
+    for spec in REGISTRY:
+        assert check_leaf(spec) == [], spec.id
+
+
+def test_every_leaf_class_carries_its_spec():
+    import trees.behaviours as behaviours
+    from trees.leaves import leaf_classes
+    from trees.registry import spec_of
+
+    classes = leaf_classes(behaviours)
+    assert {c.__name__ for c in classes} == EXPECTED_LEAVES
+    for cls in classes:
+        assert spec_of(cls) == REGISTRY.get(cls.__name__)
+    with pytest.raises(RegistryError, match="no SPEC"):
+        spec_of(behaviours.MotionLeaf)
 
 
 def test_check_leaf_accepts_conforming_leaves_and_names_problems():

@@ -1,0 +1,1 @@
+"""An example digsite plugin (installed by ``make install`` for the tests)."""

@@ -13,6 +13,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import py_trees
+
 from app.commands.plan import make_plan
 from app.observers.groot import GrootObserver
 from bench import Ctx, benchmark
@@ -49,7 +51,6 @@ def _stats(samples: list[float]) -> dict[str, float]:
 
 @benchmark("groot")
 def groot(ctx: Ctx) -> dict[str, Any]:
-    import py_trees
     import zmq
 
     plan = make_plan(str(ROOT / "examples/paper_large_pile.yaml"), None, [])

@@ -40,6 +40,7 @@ LAZY = {
     "mcap",
     "mcap_ros2",
     "zmq",
+    "msgpack",  # with zmq, the groot extra (--groot)
     "dask",
     "distributed",
     "pyarrow",

@@ -36,6 +36,7 @@ REGISTRIES: dict[str, Registry] = {
     "digsite.base_move_planners": BASE_MOVE_PLANNERS,
     "digsite.machines": MACHINE_DIRS,
 }
+GROUPS_LOADED_HERE = set(REGISTRIES)  # digsite.nodes: checked in the fresh process below
 
 
 @pytest.fixture(scope="module")
@@ -71,6 +72,8 @@ def plugin(site_dir: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
     (dist,) = [d for d in distributions(path=[str(site_dir)]) if d.name == "digsite-square"]
     added: list[tuple[Registry, str]] = []
     for ep in dist.entry_points:
+        if ep.group not in GROUPS_LOADED_HERE:
+            continue
         registry = REGISTRIES[ep.group]
         before = set(registry.names())
         load_entry_point(ep, registry)
@@ -118,6 +121,8 @@ def test_a_fresh_digsite_process_finds_the_plugin(site_dir: Path, tmp_path: Path
     assert "square-320" in names
     plan = json.loads(digsite("plan", str(site_dir / "digsite_square" / "example.yaml"), "--json"))
     assert plan["task"]["requested_kind"] == "square_pile"
+    palette = digsite("trees", "nodes-model")
+    assert '<Condition ID="SquareIsClear">' in palette and 'name="tolerance_m"' in palette
 
 
 def test_a_broken_plugin_names_itself(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

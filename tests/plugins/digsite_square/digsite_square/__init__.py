@@ -2,6 +2,7 @@
 
 * task kind ``square_pile``: a square zone given by its centre and side, planned as digsite's
   own pile (forward movement, sectors), so a new kind can reuse the built-in planners;
+* leaf ``SquareIsClear`` (``nodes.py``), a condition that tree files and Groot2's palette see;
 * base-move planner ``straight_line``: drive straight at the target when nothing is in the way;
 * machine ``square-320``: a model file shipped in the package's ``machines/`` folder.
 """

@@ -8,7 +8,9 @@ does, and returns the problems it met (empty when the kind conforms):
    unique sub-task ids, every region non-empty and within the arm's reach (at the region's
    target height) from its route point;
    the plan survives its JSON form unchanged;
-3. the compiled tree exports to BehaviorTree.CPP XML and loads back with the same shape;
+3. the compiled tree exports to BehaviorTree.CPP XML and loads back with the same shape, and a
+   dry run of it (``trees.dry``: stand-in leaves, two dig-dump cycles per sub-task) visits
+   every route point in order and ends in SUCCESS;
 4. the kind's default tree (``trees/library/``) loads against the node registry;
 5. the simulated site builds: terrain with the task's material, the excavator at its start;
 6. optionally (``simulate_s``), a run in the simulator for that many simulated seconds: no
@@ -21,6 +23,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from py_trees.common import Status
 
 from base.errors import DigsiteError
 from base.plan import Plan, RouteKind
@@ -33,6 +36,8 @@ from executive.session import RunConfig, start
 from skills.catalogue import get_machine
 from skills.kinematics import reach_interval
 from skills.machine_model import MachineModel
+from trees.conformance import dry_run
+from trees.dry import DryWorld, dry_registry
 from trees.library import LIBRARY_DIR
 from trees.xml import load_tree
 
@@ -104,6 +109,7 @@ def _tree_problems(spec: TaskKindSpec, plan: Plan) -> list[str]:
             return [f"{spec.name}: the exported tree does not load: {exc}"]
         if _count(loaded.root) != _count(compile_plan(plan)):
             problems.append(f"{spec.name}: the exported tree loads back with another shape")
+    problems += _dry_run_problems(spec, plan)
     if spec.default_tree is not None:
         library = LIBRARY_DIR / spec.default_tree
         if not library.is_file():
@@ -114,6 +120,20 @@ def _tree_problems(spec: TaskKindSpec, plan: Plan) -> list[str]:
             except DigsiteError as exc:
                 problems.append(f"{spec.name}: default tree {library.name}: {exc}")
     return problems
+
+
+def _dry_run_problems(spec: TaskKindSpec, plan: Plan) -> list[str]:
+    world = DryWorld(
+        route_points={rp.index: [s.id for s in rp.subtasks] for rp in plan.route_points}
+    )
+    steps = 20 * (len(plan.route_points) + 6 * len(plan.subtasks)) + 100
+    result = dry_run(compile_plan(plan, registry=dry_registry(world)), max_ticks=steps)
+    if result.status != Status.SUCCESS:
+        return [f"{spec.name}: the compiled tree's dry run ended {result.status}: {result.reason}"]
+    moved = [e.split()[1] for e in world.log if e.startswith("move ")]
+    if moved != [f"rp{rp.index}" for rp in plan.route_points]:
+        return [f"{spec.name}: the dry run visited {moved}, not the plan's route points in order"]
+    return []
 
 
 def _count(node: object) -> int:

@@ -10,15 +10,19 @@ from typing import Any
 
 import numpy as np
 
+from base.geometry import FloatArray
 from base.plan import Plan
+from base.tasks import Task
+from executive.kinds import task_kind
 from trees.context import RunRecords
 
 
-def zone_metrics(terrain: Any, plan: Plan) -> dict[str, float]:
-    """Soil above the goal height over the task zone, from the (simulated) true terrain."""
+def zone_metrics(terrain: Any, plan: Plan, design: FloatArray | None = None) -> dict[str, float]:
+    """Soil above the goal height over the task zone, from the (simulated) true terrain;
+    ``design`` (heights on the terrain's grid, ``task_design``) replaces the constant goal."""
     zone = np.asarray(plan.task.zone_polygon_map)
     mask = terrain.mask_polygon(zone)
-    goal = plan.task.target_height_m
+    goal = plan.task.target_height_m if design is None else design[mask]
     excess = np.clip(terrain.heights[mask] - goal, 0.0, None)
     cell = terrain.cell_area_m2
     return {
@@ -26,6 +30,41 @@ def zone_metrics(terrain: Any, plan: Plan) -> dict[str, float]:
         "max_residual_m": float(excess.max()) if excess.size else 0.0,
         "mean_residual_m": float(excess.mean()) if excess.size else 0.0,
         "zone_cells": int(mask.sum()),
+    }
+
+
+def task_design(terrain: Any, task: Task) -> tuple[FloatArray | None, float]:
+    """The task's design surface on the terrain's grid (None: its kind has none, the design is
+    the constant target height) and its tolerance (the kind's, else the end condition's
+    margin)."""
+    spec = task_kind(task.kind)
+    tol = spec.tolerance_m(task) if spec.tolerance_m is not None else task.end.margin_m
+    if spec.design_height_m is None:
+        return None, float(tol)
+    xy = terrain.cell_centres()
+    design = np.asarray(spec.design_height_m(task, xy[:, 0], xy[:, 1]), dtype=float)
+    return design.reshape(terrain.heights.shape), float(tol)
+
+
+def tolerance_metrics(
+    terrain: Any, plan: Plan, design: FloatArray | None, tolerance_m: float
+) -> dict[str, float]:
+    """How close the true terrain over the task zone is to the design surface: the share of the
+    zone's cells within ``tolerance_m`` of it (``within_tolerance``), above and below it, and
+    the RMS and largest deviations."""
+    mask = terrain.mask_polygon(np.asarray(plan.task.zone_polygon_map))
+    goal = plan.task.target_height_m if design is None else design[mask]
+    dev = terrain.heights[mask] - goal
+    if dev.size == 0:
+        return {"within_tolerance": 0.0, "tolerance_m": tolerance_m}
+    return {
+        "within_tolerance": float((np.abs(dev) <= tolerance_m).mean()),
+        "tolerance_m": tolerance_m,
+        "above_tolerance": float((dev > tolerance_m).mean()),
+        "below_tolerance": float((dev < -tolerance_m).mean()),
+        "design_rms_m": float(np.sqrt(np.mean(dev * dev))),
+        "design_max_above_m": float(dev.max()),
+        "design_max_below_m": float(-dev.min()),
     }
 
 

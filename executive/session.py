@@ -33,6 +33,8 @@ from executive.report import (
     isolated_columns,
     plot_fill,
     regions_meeting_end,
+    task_design,
+    tolerance_metrics,
     write_json,
     zone_metrics,
 )
@@ -111,6 +113,7 @@ class Session:
             excavator_id=EXCAVATOR_ID,
         )
         self.machine = self.world.machines[EXCAVATOR_ID]
+        self.design, self.tolerance_m = task_design(self.world.terrain, task)
         self.control = RunControl()
         self.records = RunRecords()
         self.done: set[str] = set()
@@ -228,9 +231,7 @@ class Session:
         if want_progress(self.cfg.progress):
             progress = ProgressBar(
                 target,
-                lambda: (
-                    target - zone_metrics(self.world.terrain, self.plan)["volume_above_goal_m3"]
-                ),
+                lambda: target - self._volume_above_goal_m3(),
             )
         hooks: list[Callable[[float], None]] = []
         if self.shuttle is not None:
@@ -262,9 +263,13 @@ class Session:
             obs.on_finish(self, summary)
         return summary
 
+    def _volume_above_goal_m3(self) -> float:
+        return zone_metrics(self.world.terrain, self.plan, self.design)["volume_above_goal_m3"]
+
     def finish(self, outcome: RunOutcome, resumed: bool) -> dict[str, Any]:
         meta = self.journal.meta()
-        metrics = zone_metrics(self.world.terrain, self.plan)
+        metrics = zone_metrics(self.world.terrain, self.plan, self.design)
+        fit = tolerance_metrics(self.world.terrain, self.plan, self.design, self.tolerance_m)
         target = float(meta["volume_target_m3"])
         removed = target - metrics["volume_above_goal_m3"]
         ok, n, failing = regions_meeting_end(self.world.terrain, self.plan)
@@ -299,6 +304,7 @@ class Session:
             "regions_failing": failing,
             "base_travel_m": self.context.records.base_travel_m,
             "soil_budget_relative_error": budget["relative_error"],
+            **fit,
             "terrain_digest": self.world.terrain.digest(),
             "trucks_loaded": len(self.shuttle.loads) if self.shuttle else 0,
             "resumed": resumed,
@@ -380,7 +386,7 @@ def start(cfg: RunConfig, observers: Sequence[RunObserver] = ()) -> dict[str, An
         )
     journal = Journal(out, create=True)
     session = Session(cfg, task, model, plan, journal, observers)
-    target = zone_metrics(session.world.terrain, plan)["volume_above_goal_m3"]
+    target = zone_metrics(session.world.terrain, plan, session.design)["volume_above_goal_m3"]
     journal.set_meta(
         version=JOURNAL_VERSION,
         config=asdict(cfg),

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from base.errors import RegistryError
+from base.geometry import FloatArray
 from base.plan import Plan
 from base.registry import Registry
 from base.tasks import KindReader, Task
@@ -14,7 +15,10 @@ from sim.terrain import Terrain
 from skills.machine_model import MachineModel
 
 # digsite's own kinds, imported (and so registered) the first time the registry is asked
-BUILTIN_MODULES = ("executive.kinds.trench", "executive.kinds.pile")
+BUILTIN_MODULES = ("executive.kinds.trench", "executive.kinds.pile", "executive.kinds.pit")
+
+# design height (m) of the task's surface at map points (x, y arrays of one shape)
+DesignHeight = Callable[[Task, FloatArray, FloatArray], FloatArray]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -29,7 +33,11 @@ class TaskKindSpec:
       ``shape_terrain`` puts the task's material on it (a pile's box, a spoil heap);
     * ``default_tree`` names the bundled tree file (``trees/library/``) that runs the kind, and
       ``example`` a task file the conformance check (``executive.kinds.check``) plans, compiles
-      and runs.
+      and runs;
+    * ``design_height_m`` (optional) is the surface the task leaves, at map points, and
+      ``tolerance_m`` how far from it a point may end; the run's summary reports the share of
+      the task area within that tolerance (``within_tolerance``). Without them the design is the
+      task's target height and the tolerance its end condition's margin.
     """
 
     name: str
@@ -40,6 +48,8 @@ class TaskKindSpec:
     shape_terrain: Callable[[Terrain, Task, Plan], None]
     default_tree: str | None = None
     example: Path | None = None
+    design_height_m: DesignHeight | None = None
+    tolerance_m: Callable[[Task], float] | None = None
 
 
 def _check(name: str, spec: TaskKindSpec) -> None:
@@ -50,6 +60,9 @@ def _check(name: str, spec: TaskKindSpec) -> None:
     for attr in ("read", "plan", "ground_height_m", "shape_terrain"):
         if not callable(getattr(spec, attr)):
             raise RegistryError(f"task kind '{name}': {attr} is not callable")
+    for attr in ("design_height_m", "tolerance_m"):
+        if getattr(spec, attr) is not None and not callable(getattr(spec, attr)):
+            raise RegistryError(f"task kind '{name}': {attr} is neither None nor callable")
 
 
 TASK_KINDS: Registry[TaskKindSpec] = Registry(

@@ -16,4 +16,4 @@ dump:
   point_base_m: [3.5, 5.0, 1.2]
 end_condition:
   mode: regular
-  margin_m: 0.25              # h < g + 0.25: a step (0.2 m) of a box corner the contained bucket cannot reach
+  margin_m: 0.1

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from base.geometry import FloatArray, Pose2D
+from base.geometry import FloatArray
 from base.plan import Plan, RouteKind, RoutePoint, Subtask
 from base.regions import LocalRegion, RegionShape
 from base.tasks import KindFields, Task, Zone
@@ -194,6 +194,7 @@ def plan_pit(task: Task, model: MachineModel) -> Plan:
         dump = dump_for(task, pose)
         band = (i * d, min(i * d + d + model.r_o_m, z.length_m))
         subs: list[Subtask] = []
+        k = len(rps)
         for j, lv in enumerate(levels):
             box = _reach_box(lv.box(z), model)
             u0, u1 = max(box[0], band[0]), min(box[1], band[1])
@@ -203,13 +204,15 @@ def plan_pit(task: Task, model: MachineModel) -> Plan:
             region = LocalRegion.build(
                 RegionShape.RECTANGLE, 0.0, z.width_m + 1.0, u_rp - u1, u_rp - u0, pose, clip
             )
-            sid = f"rp{i}/s{len(subs)}"
+            sid = f"rp{k}/s{len(subs)}"
             subs.append(Subtask(sid, region, round(lv.target_m, 6), j + 1, dump, task.end))
+        if not subs:
+            continue  # the bands either side hold all of it
         path = () if prev is None else (line_segment(prev, pose, reverse=True),)
-        rps.append(RoutePoint(i, RouteKind.WORK, route_move(model, pose, path, True), tuple(subs)))
+        rps.append(RoutePoint(k, RouteKind.WORK, route_move(model, pose, path, True), tuple(subs)))
         prev = pose
     params = plan_params(model) | {
-        "n_route_points": float(n),
+        "n_route_points": float(len(rps)),
         "contain_bucket": 0.0,
         "levels": float(len(levels)),
         "step_height_m": o.depth_m / (len(levels) - 1),

@@ -4,7 +4,6 @@ properties over random pits, its conformance, and its design surface in a run's 
 from __future__ import annotations
 
 import itertools
-import math
 
 import numpy as np
 import pytest
@@ -14,7 +13,7 @@ from hypothesis import strategies as st
 from base.errors import TaskFileError
 from executive.kinds import parse_task_text, task_kind
 from executive.kinds.check import check_task_kind, plan_problems
-from executive.kinds.pit import final_target_uv, pit_design, pit_height_uv, pit_levels
+from executive.kinds.pit import END_SHRINK_M, final_target_uv, pit_design, pit_height_uv, pit_levels
 from executive.planner import plan_task
 from skills.catalogue import get_machine
 
@@ -87,43 +86,39 @@ def test_levels_meet_the_design_within_half_a_step(text, seed):
 
 @settings(max_examples=15, deadline=None)
 @given(pits(), st.integers(0, 2**31 - 1))
-def test_regions_cover_the_pit_and_reach(text, seed):
-    """Every point of the pit lies in a region of its own (final) level, but for slivers at
-    most hypot(r_max, w/2) - r_max deep at the far ends of the boxes inside the far wall
-    (where the arc keeps out of the ring above); regions stay within the pit but for the rim
-    beyond the start edge; each lies in its route point's band and within the arm's reach."""
+def test_regions_and_what_their_digs_reach_cover_the_pit(text, seed):
+    """Each level's regions lie inside its box, shrunk by what a dig takes beyond the highest
+    point it aims at (half a bucket across, the 0.5 m attack offset along); grown back by that,
+    the regions of a point's own (final) level hold every point of the pit. Each region lies in
+    its route point's band, r_min..r_max ahead of it, within the arm's reach at its target."""
     task = parse_task_text(text)
     plan = plan_task(task, CAT_320)
     assert plan_problems(plan, CAT_320, ground_m=task.top_height_m) == []
-    assert plan.parameters["contain_bucket"] == 1.0
+    assert plan.parameters["contain_bucket"] == 0.0
     z = task.zone
-    levels = pit_levels(task)
+    levels = {round(lv.target_m, 6): lv for lv in pit_levels(task)}
     u, v = uv_samples(task, np.random.default_rng(seed))
-    pts = z.frame.to_map(np.column_stack([u, v]))
     final = final_target_uv(task, u, v)
-    own = np.zeros(len(pts), dtype=bool)
-    any_region = np.zeros(len(pts), dtype=bool)
-    rim = math.hypot(CAT_320.r_max_m, z.width_m / 2) - CAT_320.r_max_m
-    for sub in plan.subtasks:
-        inside = sub.region.contains(pts, tol_m=1e-6)
-        any_region |= inside
-        own |= inside & (np.abs(final - sub.target_height_m) < 1e-6)
-        local = z.frame.to_local(np.asarray(sub.region.polygon_map))
-        assert local[:, 0].max() <= z.length_m + 1e-6
-        assert np.abs(local[:, 1]).max() <= z.width_m / 2 + 1e-6
-        assert local[:, 0].min() >= -rim - 0.1 - 1e-6
-    assert any_region.all(), f"{(~any_region).sum()} points of the pit in no region"
-    if (~own).any():
-        inset = {round(lv.target_m, 6): lv.inset_m for lv in levels}
-        depth_in = u[~own] - np.array([inset[round(f, 6)] for f in final[~own]])
-        assert depth_in.min() >= -1e-6
-        assert depth_in.max() <= rim + 1e-6, "a point far from a box's far end misses its level"
+    reached = np.zeros(len(u), dtype=bool)
+    side, along = CAT_320.bucket_width_m / 2 + 1e-6, END_SHRINK_M + 1e-6
     for rp in plan.route_points:
         u_rp = float(z.frame.to_local(np.array([[rp.pose.x, rp.pose.y]]))[0, 0])
         for sub in rp.subtasks:
             local = z.frame.to_local(np.asarray(sub.region.polygon_map))
-            assert u_rp - local[:, 0].max() >= CAT_320.r_min_m - 1e-6  # near end in the band
-            assert sub.region.r_max_m <= math.hypot(CAT_320.r_max_m, z.width_m / 2) + 1e-6
+            lo, hi = local.min(axis=0), local.max(axis=0)
+            b_u0, b_u1, b_v0, b_v1 = levels[round(sub.target_height_m, 6)].box(z)
+            assert b_u0 - 1e-6 <= lo[0] and hi[0] <= b_u1 + 1e-6
+            assert b_v0 - 1e-6 <= lo[1] and hi[1] <= b_v1 + 1e-6
+            assert u_rp - hi[0] >= CAT_320.r_min_m - 1e-6
+            assert u_rp - lo[0] <= CAT_320.r_max_m + 1e-6
+            reached |= (
+                (np.abs(final - sub.target_height_m) < 1e-6)
+                & (u >= lo[0] - along)
+                & (u <= hi[0] + along)
+                & (v >= lo[1] - side)
+                & (v <= hi[1] + side)
+            )
+    assert reached.all(), f"{(~reached).sum()} points of the pit beyond their level's digs"
 
 
 def test_design_surface_in_the_map_frame():

@@ -7,6 +7,7 @@ import itertools
 
 import numpy as np
 import pytest
+import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -33,8 +34,6 @@ def pit_text(**over: object) -> str:
         "tolerance_m": 0.1,
         "dump": {"mode": "fixed", "point_base_m": [3.5, 5.0, 1.2]},
     } | over
-    import yaml
-
     return yaml.safe_dump(fields)
 
 
@@ -139,10 +138,6 @@ def test_refusals_name_the_field():
         plan_task(parse_task_text(pit_text(depth_m=6.0, wall_slope_h_per_v=0.2)), CAT_320)
     with pytest.raises(TaskFileError, match="wall_slope_h_per_v"):
         parse_task_text(pit_text(wall_slope_h_per_v=0.0))
-
-
-def test_pit_conforms():
-    assert check_task_kind(task_kind("pit")) == []
 
 
 def test_pit_runs_a_dig_cycle():

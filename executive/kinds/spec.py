@@ -15,7 +15,12 @@ from sim.terrain import Terrain
 from skills.machine_model import MachineModel
 
 # digsite's own kinds, imported (and so registered) the first time the registry is asked
-BUILTIN_MODULES = ("executive.kinds.trench", "executive.kinds.pile", "executive.kinds.pit")
+BUILTIN_MODULES = (
+    "executive.kinds.trench",
+    "executive.kinds.pile",
+    "executive.kinds.pit",
+    "executive.kinds.grade",
+)
 
 # design height (m) of the task's surface at map points (x, y arrays of one shape)
 DesignHeight = Callable[[Task, FloatArray, FloatArray], FloatArray]

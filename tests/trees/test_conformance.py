@@ -14,7 +14,14 @@ from trees.controls import PauseUnless
 from trees.library import LIBRARY_DIR, library_files
 from trees.xml import load_tree, validate_file
 
-TASK_FILES = ["trench.xml", "pile.xml", "large_pile.xml", "pit.xml", "truck_loading.xml"]
+TASK_FILES = [
+    "trench.xml",
+    "pile.xml",
+    "large_pile.xml",
+    "pit.xml",
+    "grade.xml",
+    "truck_loading.xml",
+]
 
 
 def test_the_library_has_the_task_trees():

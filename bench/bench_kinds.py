@@ -14,7 +14,11 @@ from typing import Any
 from bench import Ctx, benchmark
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLES = {"pit": ROOT / "examples/pit.yaml", "grade": ROOT / "examples/grade_pad.yaml"}
+EXAMPLES = {
+    "pit": ROOT / "examples/pit.yaml",
+    "grade": ROOT / "examples/grade_pad.yaml",
+    "backfill": ROOT / "examples/backfill_trench.yaml",
+}
 
 
 def _run(task: Path, seed: int) -> dict[str, Any]:

@@ -20,6 +20,7 @@ BUILTIN_MODULES = (
     "executive.kinds.pile",
     "executive.kinds.pit",
     "executive.kinds.grade",
+    "executive.kinds.backfill",
 )
 
 # design height (m) of the task's surface at map points (x, y arrays of one shape)

@@ -33,7 +33,9 @@ def test_a_kind_runs_in_the_simulator() -> None:
 
 
 def test_unknown_kind_lists_the_registered_ones() -> None:
-    with pytest.raises(InputError, match=r"kind.*valid: grade, large_pile, pile, pit, trench"):
+    with pytest.raises(
+        InputError, match=r"kind.*valid: backfill, grade, large_pile, pile, pit, trench"
+    ):
         parse_task_text(PILE.replace("kind: pile", "kind: heap"), "t.yaml")
 
 

@@ -20,6 +20,7 @@ TASK_FILES = [
     "large_pile.xml",
     "pit.xml",
     "grade.xml",
+    "backfill.xml",
     "truck_loading.xml",
 ]
 

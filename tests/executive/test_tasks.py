@@ -62,7 +62,11 @@ def test_pile_corner_convention():
         (("  width_m: 5.6\n", ""), "zone", "missing required field 'zone.width_m'"),
         (("mode: truck", "mode: lorry"), "dump.mode", "valid: fixed, floating, truck"),
         (("mode: regular", "mode: strict"), "end_condition.mode", "rigid, regular, loose"),
-        (("kind: pile", "kind: heap"), "kind", "valid: large_pile, pile, trench"),
+        (
+            ("kind: pile", "kind: heap"),
+            "kind",
+            "valid: backfill, grade, large_pile, pile, pit, trench",
+        ),
         (("material_top_m: 0.5", "material_top_m: -0.5"), "material_top_m", "above the goal"),
         (("corner_m: [0.0, -2.8]", "corner_m: [0.0]"), "zone.corner_m", "list of 2 numbers"),
     ],

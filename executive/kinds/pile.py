@@ -132,7 +132,7 @@ def _layers(task: Task) -> list[float]:
 
 def _sector_parts(task: Task, kind: TaskKind, model: MachineModel) -> list[tuple[float, float]]:
     """(alpha, beta) of the sector parts at one route point; a pile has one computed later."""
-    if kind is PILE:
+    if kind == PILE:
         return [(0.0, math.pi)]
     k = task.sectors_per_route_point or math.ceil(math.pi / (LIDAR_FOV_RAD * SECTOR_FOV_USE))
     overlap = min(model.r_o_m / model.r_min_m, math.pi / k)
@@ -145,7 +145,7 @@ def _plan_forward(
 ) -> Plan:
     z = task.zone
     ro = model.r_o_m
-    if kind is PILE:
+    if kind == PILE:
         m, half_extra = 1, 0.0
     else:
         usable = limits.width_m
@@ -262,7 +262,7 @@ def _column_subtasks(
         kept = [max(candidates, key=lambda c: c[0])]
     regions = []
     for _, alpha, beta, outline in kept:
-        if kind is PILE and len(outline):  # shrink to the angles it really spans
+        if kind == PILE and len(outline):  # shrink to the angles it really spans
             bearing = np.abs(wrap_angles(np.arctan2(outline[:, 1], outline[:, 0])))
             alpha, beta = 0.0, min(math.pi, 2.0 * float(bearing.max()) + 2.0 * BETA_MARGIN_RAD)
             outline = _clipped_outline(alpha, beta, model.r_min_m, r_max, clip_local, {})

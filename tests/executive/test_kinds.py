@@ -53,3 +53,12 @@ def test_a_kind_registered_at_run_time_is_parsed_and_planned() -> None:
         assert task.kind == "heap" and plan.task.requested_kind == "heap" and plan.subtasks
     finally:
         TASK_KINDS.unregister("heap")
+
+
+def test_a_pile_parsed_from_a_file_is_planned_as_a_pile() -> None:
+    # kinds are compared by value: a name parsed from YAML is another str object than the
+    # module's constant (an `is` there planned piles with a large pile's sector parts)
+    task = parse_task_text(PILE, "t.yaml")
+    plan = plan_task(task, get_machine(task.machine))
+    assert plan.task.kind == "pile"
+    assert plan.parameters["sectors_per_route_point"] == 1.0

@@ -121,6 +121,8 @@ def _bind_one(
     convert: Any,
     literal_error: type[Exception],
 ) -> None:
+    if port.names_entry and not is_pointer(text):
+        text = "{" + text.strip() + "}"  # the literal names the entry (BT.CPP SetBlackboard)
     if is_pointer(text):
         key = pointer_key(text, port.name)
         problem = check_key(key)

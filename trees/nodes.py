@@ -275,8 +275,14 @@ BUILTIN_LEAVES: dict[str, LeafSpec] = {
         "Action",
         "trees.actions:SetBlackboard",
         (
-            PortSpec("value", "input", str, description="text to write"),
-            PortSpec("output_key", "inout", "any", description="blackboard entry to write"),
+            PortSpec("value", "input", "any", description="text to write, or {entry} to copy"),
+            PortSpec(
+                "output_key",
+                "inout",
+                "any",
+                description="name of the blackboard entry to write",
+                names_entry=True,
+            ),
         ),
         "write a value to a blackboard entry",
     ),

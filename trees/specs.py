@@ -171,6 +171,8 @@ class PortSpec:
 
     ``default`` is a typed value, or a ``"{key}"`` string meaning "bound to this blackboard key
     unless the tree file binds it". A port with a default never has to be written in the file.
+    ``names_entry``: a literal written on the port is the *name* of the blackboard entry it is
+    bound to (BT.CPP's ``SetBlackboard output_key="name"``), as if written ``{name}``.
     """
 
     name: str
@@ -179,6 +181,7 @@ class PortSpec:
     default: Any = None
     required: bool = True
     description: str = ""
+    names_entry: bool = False
 
     def __post_init__(self) -> None:
         if not IDENTIFIER.match(self.name) or self.name in RESERVED_ATTRIBUTES:

@@ -107,7 +107,9 @@ def _material_removal(leaf: Any, sub: Subtask, opts: CompileOptions) -> Behaviou
     )
     steps = [
         leaf("FindAttackPoint", name=f"attack point {sid}", subtask=sid, dig_params="{dig_params}"),
-        leaf("SetBlackboard", name="dig at full depth", value="1.0", output_key=scale),
+        leaf(
+            "SetBlackboard", name="dig at full depth", value="1.0", output_key="penetration_scale"
+        ),
         dig,
     ]
     if sub.dump.mode is DumpMode.TRUCK:

@@ -513,7 +513,13 @@ class Dump(MotionLeaf):
         "Action",
         ports=(
             in_port("subtask", str, "sub-task ID (its dump spec)"),
-            in_port("truck", "any", "the truck bed to dump into (truck mode)", required=False),
+            in_port(
+                "truck",
+                "any",
+                "the truck bed to dump into (truck mode; unwritten: the truck spotted now)",
+                default="{truck}",
+                required=False,
+            ),
         ),
         description="run one dump motion primitive (fixed, floating or truck mode)",
     )
@@ -587,7 +593,13 @@ class BaseMove(MotionLeaf):
         ports=(
             in_port("route_point", int, "index of the target route point"),
             in_port("backend", str, "base path planner", default="hybrid_astar"),
-            out_port("path_length_m", float, "length of the driven path [m]", required=False),
+            out_port(
+                "path_length_m",
+                float,
+                "length of the driven path [m]",
+                default="{path_length_m}",
+                required=False,
+            ),
         ),
         description="drive the base to a route point (BMSP)",
     )

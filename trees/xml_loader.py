@@ -197,7 +197,10 @@ def validate_file(
     *,
     tree_dirs: list[Path] | list[str] | None = None,
 ) -> list[LoadedTree]:
-    """Check every BehaviorTree defined in ``path`` (built as a main tree, with stub leaves)."""
+    """Check every BehaviorTree defined in ``path`` (built as a main tree, with stub leaves).
+
+    A file holding only a ``<TreeNodesModel>`` (a Groot2 palette) has no tree to build: ``[]``.
+    """
     registry = registry or REGISTRY
     file = Path(path)
     root_el = read_xml(file)
@@ -210,6 +213,8 @@ def validate_file(
     )
     _raise(doc.errors)
     ids = doc.main_file_trees or list(doc.trees)
+    if not ids and (doc.node_models or doc.subtree_models):
+        return []  # a palette (``digsite trees nodes-model``): its <TreeNodesModel> is valid
     if not ids:
         _main_tree(doc, None)  # raises "no <BehaviorTree>"
     loaded, errors = [], []

@@ -105,7 +105,7 @@ def run_validate(args: argparse.Namespace) -> int:
         for warning in sorted({w for t in loaded for w in t.warnings}):
             print(f"digsite: warning: {warning}", file=sys.stderr)
         trees = ", ".join(f"{t.tree_id} ({t.node_count} nodes)" for t in loaded)
-        print(f"ok {file}: {trees}")
+        print(f"ok {file}: {trees or 'a TreeNodesModel, no trees'}")
     return 2 if failed else 0
 
 

@@ -72,7 +72,7 @@ def test_show_prints_ascii_and_writes_dot_and_png(tmp_path, capsys):
     assert code == 0
     out = capsys.readouterr().out
     assert out.startswith('ReactiveSequence "truck loading"\n├── EStopClear\n')
-    assert "WaitForTruck timeout_s={truck_timeout_s} truck={truck}" in out
+    assert "WaitForTruck timeout_s=600 truck={truck}" in out
     assert dot.read_text().startswith('digraph "LoadTrucks"')
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
@@ -93,6 +93,8 @@ def test_nodes_model_to_stdout_and_file(tmp_path, capsys):
     out = tmp_path / "palette.xml"
     assert main(["trees", "nodes-model", "-o", str(out)]) == 0
     assert out.read_text() == text
+    assert main(["trees", "validate", str(out)]) == 0  # the palette is a valid tree file
+    assert capsys.readouterr().out.endswith(f"ok {out}: a TreeNodesModel, no trees\n")
 
 
 def test_the_installed_command_never_shows_a_traceback(bad_file, tmp_path):

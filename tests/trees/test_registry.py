@@ -82,6 +82,21 @@ def test_nodes_model_lists_every_leaf_and_custom_control_with_typed_ports():
     assert by_id["ReduceDepth"].children[0].tag == "inout_port"
 
 
+def test_the_palette_marks_required_exactly_the_ports_a_tree_must_write():
+    # BT.CPP's TreeNodesModel has no "optional" marker: a port without a default reads as
+    # required (the XSD BT.CPP writes says use="required"), so optional ports carry a default.
+    root = parse_xml(nodes_model_xml(REGISTRY), "model.xml")
+    written = {
+        (e.attrs["ID"], p.attrs["name"]): "default" not in p.attrs
+        for e in root.children[0].children
+        for p in e.children
+        if p.tag.endswith("_port")
+    }
+    declared = {(s.id, p.name): p.mandatory for s in REGISTRY for p in s.ports}
+    assert declared.items() <= written.items()
+    assert written[("Dump", "truck")] is False and written[("Dig", "dig_params")] is True
+
+
 def test_with_factories_keeps_specs():
     dry = dry_registry(DryWorld())
     assert dry.ids() == REGISTRY.ids()

@@ -1,7 +1,7 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- Truck loading (paper section 4.1.3, truck-dump mode): the excavator digs, waits with a
      full bucket until the fleet spots a truck at it, and dumps into the bed. -->
-<root BTCPP_format="4">
+<root BTCPP_format="4" main_tree_to_execute="LoadTrucks">
   <include path="common.xml"/>
 
   <BehaviorTree ID="LoadTrucks">
@@ -16,14 +16,13 @@
             <NextRoutePoint route_point="{route_point}"/>
           </Inverter>
           <Sequence name="load at the route point">
-            <SubTree ID="MoveToRoutePoint" route_point="{route_point}" replans="2"
-                     timeout_msec="300000"/>
+            <SubTree ID="MoveToRoutePoint" route_point="{route_point}" replans="2"/>
             <RepeatUntil name="every sub-task of the route point">
               <Inverter name="no sub-task left">
                 <NextSubtask route_point="{route_point}" subtask="{subtask}"/>
               </Inverter>
               <SubTree ID="TruckLoading" subtask="{subtask}" max_cycles="120" dig_retries="3"
-                       dig_timeout_msec="90000" truck_waits="3" truck_timeout_s="600"/>
+                       truck_waits="3"/>
             </RepeatUntil>
           </Sequence>
         </RepeatUntil>

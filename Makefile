@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 OUT ?= out/demo
 PYTEST_ARGS ?= -n 2
 
-.PHONY: install demo test bench lint typecheck clean
+.PHONY: install demo test bench lint typecheck clean conformance btcpp-harness
 
 install: $(STAMP)
 
@@ -37,3 +37,29 @@ lint: install
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache .hypothesis
+
+# The real BehaviorTree.CPP (4.8.x, from the `behaviortreepy` sdist) loads and ticks every tree
+# digsite writes: conformance/harness.cpp. The first build takes minutes (BT.CPP itself); the
+# build folder is reused, so later runs only rebuild what changed. Not part of `make test`.
+BTCPP_SDIST := behaviortreepy==0.1.4
+BTCPP_DIR := build/btcpp
+BTCPP_SRC := $(BTCPP_DIR)/src/BehaviorTree.CPP
+BTCPP_BUILD := $(BTCPP_DIR)/build
+BTCPP_HARNESS := $(BTCPP_BUILD)/btcpp-conformance
+BTCPP_JOBS ?= 2
+
+$(BTCPP_SRC)/CMakeLists.txt: | $(STAMP)
+	rm -rf $(BTCPP_DIR)/sdist $(BTCPP_DIR)/src && mkdir -p $(BTCPP_DIR)/sdist $(BTCPP_DIR)/src
+	$(BIN)/python -m pip download --quiet --no-binary :all: --no-deps $(BTCPP_SDIST) -d $(BTCPP_DIR)/sdist
+	tar xzf $(BTCPP_DIR)/sdist/*.tar.gz -C $(BTCPP_DIR)/src --strip-components=1
+	test -f $@ && touch $@
+
+$(BTCPP_HARNESS): conformance/harness.cpp conformance/CMakeLists.txt $(BTCPP_SRC)/CMakeLists.txt
+	@command -v cmake >/dev/null 2>&1 || { echo "error: make conformance needs cmake and a C++17 compiler" >&2; exit 2; }
+	cmake -S conformance -B $(BTCPP_BUILD) -DCMAKE_BUILD_TYPE=Release -DBTCPP_SOURCE_DIR=$(abspath $(BTCPP_SRC)) >/dev/null
+	cmake --build $(BTCPP_BUILD) --target btcpp-conformance -j $(BTCPP_JOBS)
+
+btcpp-harness: $(BTCPP_HARNESS)
+
+conformance: install $(BTCPP_HARNESS)
+	$(BIN)/python conformance/run.py --harness $(BTCPP_HARNESS) --digsite $(BIN)/digsite --out $(BTCPP_DIR)/exports

@@ -70,13 +70,14 @@ def test_btcpp_loads_and_ticks_every_library_tree_export_and_the_nodes_model(tmp
 
 def check(tmp_path: Path, *files: tuple[str, str]) -> list[dict[str, object]]:
     """Run the harness over XML texts (the nodes-model result first)."""
+    binary = harness()
     model = tmp_path / "model.xml"
     subprocess.run([DIGSITE, "trees", "nodes-model", "-o", str(model)], check=True)
     paths = []
     for name, text in files:
         (tmp_path / name).write_text(text, encoding="utf-8")
         paths.append(str(tmp_path / name))
-    cmd = [str(harness()), "--nodes-model", str(model), "--run", "succeed", *paths]
+    cmd = [str(binary), "--nodes-model", str(model), "--run", "succeed", *paths]
     done = subprocess.run(cmd, capture_output=True, text=True, check=False)
     return [json.loads(line) for line in done.stdout.splitlines()]
 

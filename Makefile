@@ -54,7 +54,7 @@ $(BTCPP_SRC)/CMakeLists.txt: | $(STAMP)
 	tar xzf $(BTCPP_DIR)/sdist/*.tar.gz -C $(BTCPP_DIR)/src --strip-components=1
 	test -f $@ && touch $@
 
-$(BTCPP_HARNESS): conformance/harness.cpp conformance/CMakeLists.txt $(BTCPP_SRC)/CMakeLists.txt
+$(BTCPP_HARNESS): $(wildcard conformance/*.cpp conformance/*.h) conformance/CMakeLists.txt $(BTCPP_SRC)/CMakeLists.txt
 	@command -v cmake >/dev/null 2>&1 || { echo "error: make conformance needs cmake and a C++17 compiler" >&2; exit 2; }
 	cmake -S conformance -B $(BTCPP_BUILD) -DCMAKE_BUILD_TYPE=Release -DBTCPP_SOURCE_DIR=$(abspath $(BTCPP_SRC)) >/dev/null
 	cmake --build $(BTCPP_BUILD) --target btcpp-conformance -j $(BTCPP_JOBS)

@@ -91,10 +91,15 @@ std::vector<std::string> subtreeLiteralViolations(const BT::Tree& tree)
         continue;
       if(isIntegerLiteral(text) && info->second.type() == typeid(int))
         continue;
+      // An integer is typed int; a decimal one is typed as a number too, not as text (only an
+      // untyped port is sure to take it in every version).
+      const std::string why = isIntegerLiteral(text) ?
+                                  "BT.CPP 4.9.1+ types it int and refuses the tree" :
+                                  "BT.CPP 4.9.1+ types numeric SubTree literals as numbers, "
+                                  "not text; only an untyped port takes it in every version";
       found.push_back("[" + node->fullPath() + "] port [" + port_name + "] (" +
                       BT::demangle(info->second.type()) + ") reads the SubTree literal \"" +
-                      text + "\" through {" + std::string(key.value()) +
-                      "}: BT.CPP 4.9.1+ types it int and refuses the tree");
+                      text + "\" through {" + std::string(key.value()) + "}: " + why);
     }
   });
   return found;
@@ -165,7 +170,7 @@ void loadAndTick(FileResult& out, MakeTree make_tree, const std::vector<RunSpec>
     out.loaded = out.violations.empty();
     if(!out.loaded)
     {
-      out.error = "BT.CPP 4.9.1+ would refuse it: " + out.violations.front();
+      out.error = "breaks the BT.CPP 4.9.1+ SubTree-literal rule: " + out.violations.front();
       if(out.violations.size() > 1)
         out.error += " (and " + std::to_string(out.violations.size() - 1) + " more)";
     }

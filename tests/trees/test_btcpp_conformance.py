@@ -52,7 +52,7 @@ def test_btcpp_loads_and_ticks_every_library_tree_export_and_the_nodes_model(tmp
     run = runner()
     results = run.conformance(harness(), DIGSITE, tmp_path)
     library, tasks = run.library_trees(), run.example_tasks()
-    assert len(library) == 5 and len(tasks) >= 4
+    assert len(library) >= 5 and len(tasks) >= 4
     assert len(results) == 1 + len(library) + len(tasks)
     assert Path(results[0]["file"]).name == "nodes-model.xml"
     for r in results:

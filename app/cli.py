@@ -65,6 +65,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as exc:  # a disk full or a file that vanished mid-run: say so, no traceback
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"digsite: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
     return int(code or 0)
 
 

@@ -20,21 +20,37 @@ vehicle's tree through its e-stop guard) and answered with COMMAND_ACK: ACCEPTED
 or ``on_command`` returned False), or UNSUPPORTED (another command). Only ``gcs_system_id`` is
 obeyed; with a ``signing_key`` only MAVLink 2 messages signed with it are, and all telemetry is
 signed. Refused commands are logged (logger ``digsite.mavlink``) and counted in ``refused``.
+
+Signed messages are checked by ``SignedStreams`` instead of pymavlink's ``check_signature``,
+which records a stream's timestamp before it checks the signature (so one forged packet with a
+huge timestamp would lock the genuine station out): the signature is verified first and nothing
+changes for a packet that fails it; a timestamp must be newer than the last one accepted on its
+stream (link, system, component), at most a minute ahead of the clock, and a new stream's no
+older than the bridge's start. The last accepted timestamps are kept on disk with the run
+(``stream_state``), so a packet replayed into a new process is refused too. Denied packets are
+answered and logged at most ``DENIALS_PER_S`` times a second per vehicle; a UDP link binds to the
+local address that reaches the configured endpoint, never to every interface.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
 import math
 import os
+import socket
+import struct
+import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from enum import Enum
+from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from base.errors import InputError, require
+from base.errors import InputError, LinkError, require
 
 log = logging.getLogger("digsite.mavlink")
 
@@ -54,6 +70,14 @@ MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_AUTO_ENABLED = 1, 4
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 SENSOR_GPS, SENSOR_LASER_POSITION, SENSOR_MOTOR_OUTPUTS = 32, 256, 32768
 MAVLINK_IFLAG_SIGNED = 1
+MSG_COMMAND_INT, MSG_COMMAND_LONG = 75, 76
+
+SIGNING_EPOCH_S = 1420070400  # MAVLink 2 signing timestamps: 10 us units since 2015-01-01
+TICKS_PER_S = 100_000
+FUTURE_LIMIT_S = 60.0  # a signed timestamp further ahead of the clock is refused
+NEW_STREAM_SLACK_S = 5.0  # a new stream may start this long before the bridge opened
+DENIALS_PER_S = 5.0  # answered and logged denials per vehicle (the rest are only counted)
+MAX_MESSAGES_PER_POLL = 2000  # a flood cannot keep ``poll`` from returning
 
 
 class Command(str, Enum):
@@ -227,6 +251,109 @@ def _check_config(
         )
 
 
+def signing_now() -> int:
+    """The clock as a MAVLink 2 signing timestamp."""
+    return int((max(time.time(), SIGNING_EPOCH_S) - SIGNING_EPOCH_S) * TICKS_PER_S)
+
+
+class SignedStreams:
+    """Accepts signed MAVLink 2 packets: signature first, then the stream's timestamp.
+
+    ``checker(vehicle)`` returns a function with the signature of pymavlink's
+    ``MAVLink.check_signature`` for that vehicle's link; ``last`` maps (vehicle, link id,
+    system, component) to the newest accepted timestamp (every vehicle's link hears the same
+    broadcast) and is saved to ``state_path`` (JSON, written atomically).
+    """
+
+    def __init__(
+        self,
+        key: bytes,
+        state_path: str | Path | None = None,
+        clock: Callable[[], int] = signing_now,
+    ) -> None:
+        self.key = key
+        self.state_path = Path(state_path) if state_path is not None else None
+        self.clock = clock
+        self.opened = clock()
+        self.last: dict[tuple[str, int, int, int], int] = self._load()
+        self.refusal: str | None = None  # why the last packet was refused
+        self._saved_at = 0.0
+
+    def _load(self) -> dict[tuple[str, int, int, int], int]:
+        path = self.state_path
+        if path is None or not path.exists():
+            return {}
+        try:
+            rows = json.loads(path.read_text(encoding="utf-8"))["streams"]
+            return {(str(r[0]), int(r[1]), int(r[2]), int(r[3])): int(r[4]) for r in rows}
+        except (OSError, ValueError, KeyError, TypeError, IndexError) as exc:
+            raise LinkError(
+                f"{path}: MAVLink stream state is unreadable ({exc}); it guards against "
+                "replayed commands: restore it or remove it knowingly"
+            ) from None
+
+    def save(self) -> None:
+        if self.state_path is None:
+            return
+        rows = [[*k, v] for k, v in sorted(self.last.items())]
+        tmp = self.state_path.with_name(f".{self.state_path.name}.tmp{os.getpid()}")
+        tmp.write_text(json.dumps({"streams": rows}), encoding="utf-8")
+        os.replace(tmp, self.state_path)
+        self._saved_at = time.monotonic()
+
+    def checker(self, vehicle_id: str) -> Callable[[bytearray, int, int], bool]:
+        return lambda msgbuf, sys_id, comp_id: self.check(vehicle_id, msgbuf, sys_id, comp_id)
+
+    def check(
+        self, vehicle_id: str, msgbuf: bytearray, src_system: int, src_component: int
+    ) -> bool:
+        self.refusal = None
+        if len(msgbuf) < 13 + 12:
+            self.refusal = "bad signature (short packet)"
+            return False
+        digest = hashlib.sha256(self.key + bytes(msgbuf[:-6])).digest()[:6]
+        if digest != bytes(msgbuf[-6:]):  # nothing below runs for a forged packet
+            self.refusal = "bad signature"
+            return False
+        link_id = msgbuf[-13]
+        lo, hi = struct.unpack("<IH", bytes(msgbuf[-12:-6]))
+        stamp = lo + (hi << 32)
+        now = self.clock()
+        stream = (vehicle_id, int(link_id), int(src_system), int(src_component))
+        if stamp > now + FUTURE_LIMIT_S * TICKS_PER_S:
+            self.refusal = f"timestamp {(stamp - now) / TICKS_PER_S:.0f} s ahead of the clock"
+            return False
+        last = self.last.get(stream)
+        if last is not None and stamp <= last:
+            self.refusal = "replayed (timestamp not newer than the stream's last)"
+            return False
+        if last is None and stamp < self.opened - NEW_STREAM_SLACK_S * TICKS_PER_S:
+            self.refusal = "replayed (a new stream's timestamp older than this link)"
+            return False
+        self.last[stream] = stamp
+        msg_id = int(msgbuf[7]) | (int(msgbuf[8]) << 8) | (int(msgbuf[9]) << 16)
+        if msg_id in (MSG_COMMAND_INT, MSG_COMMAND_LONG) or time.monotonic() - self._saved_at > 1:
+            self.save()  # a command's timestamp is on disk before the command is obeyed
+        return True
+
+
+def bind_local(conn: Any, url: str) -> None:
+    """Bind a ``udpout`` link's socket to the local address that reaches its endpoint."""
+    if not url.startswith("udpout:"):
+        return
+    host, _, port = url.partition(":")[2].rpartition(":")
+    try:
+        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            probe.connect((host, int(port)))  # no packet is sent: this only picks the route
+            local = probe.getsockname()[0]
+        finally:
+            probe.close()
+        conn.port.bind((local, 0))
+    except OSError as exc:
+        raise LinkError(f"MAVLink endpoint {url}: cannot bind a local address: {exc}") from None
+
+
 class MavlinkBridge:
     """A site's vehicles as MAVLink systems; call ``send`` each tick and ``poll`` for commands."""
 
@@ -241,9 +368,11 @@ class MavlinkBridge:
         on_command: Callable[[str, Command], bool | None] | None = None,
         heartbeat_hz: float = 1.0,
         position_hz: float = 5.0,
+        stream_state: str | Path | None = None,
     ) -> None:
         _check_config(url, vehicles, gcs_system_id, signing_key)
         mavutil = _mavutil()
+        self.streams = SignedStreams(signing_key, stream_state) if signing_key is not None else None
         self.site_origin = site_origin
         self.gcs_system_id = gcs_system_id
         self.signing_key = signing_key
@@ -255,18 +384,22 @@ class MavlinkBridge:
             conn = mavutil.mavlink_connection(
                 url, source_system=int(sysid), source_component=COMPONENT_ID
             )
-            if signing_key is not None:
+            bind_local(conn, url)
+            if signing_key is not None and self.streams is not None:
                 # let unsigned messages through pymavlink so this class can refuse, log and ACK
                 conn.setup_signing(
                     signing_key,
                     sign_outgoing=True,
                     allow_unsigned_callback=lambda _mav, _msg_id: True,
                 )
+                # signature before any state (pymavlink's own check records first)
+                conn.mav.check_signature = self.streams.checker(vehicle_id)
             self._links[vehicle_id] = conn
         self._next: dict[tuple[str, str], float] = {}
         self.refused: Counter[str] = Counter()
         self.accepted = 0
         self.sent: Counter[str] = Counter()
+        self._denial_budget: dict[str, tuple[float, float]] = {}  # tokens, last refill time
 
     def __enter__(self) -> MavlinkBridge:
         return self
@@ -342,11 +475,23 @@ class MavlinkBridge:
         """Read everything waiting (never blocks); act on and answer the commands."""
         events: list[CommandEvent] = []
         for vehicle_id, conn in self._links.items():
-            while (msg := conn.recv_match(blocking=False)) is not None:
+            for _ in range(MAX_MESSAGES_PER_POLL):
+                msg = conn.recv_match(blocking=False)
+                if msg is None:
+                    break
                 event = self._handle(vehicle_id, conn, msg)
                 if event is not None:
                     events.append(event)
         return events
+
+    def _may_answer_denial(self, vehicle_id: str) -> bool:
+        """A token bucket: at most ``DENIALS_PER_S`` answered denials a second per vehicle."""
+        now = time.monotonic()
+        tokens, then = self._denial_budget.get(vehicle_id, (DENIALS_PER_S, now))
+        tokens = min(DENIALS_PER_S, tokens + (now - then) * DENIALS_PER_S)
+        ok = tokens >= 1.0
+        self._denial_budget[vehicle_id] = (tokens - 1.0 if ok else tokens, now)
+        return ok
 
     def _handle(self, vehicle_id: str, conn: Any, msg: Any) -> CommandEvent | None:
         kind = msg.get_type()
@@ -358,6 +503,9 @@ class MavlinkBridge:
         refusal = self._refusal(msg)
         if refusal is not None:
             self.refused[refusal] += 1
+            if not self._may_answer_denial(vehicle_id):
+                self.refused["not answered (rate limit)"] += 1
+                return None
             log.warning(
                 "%s (sysid %d): refused %s command %d from %d/%d: %s",
                 vehicle_id,
@@ -381,7 +529,10 @@ class MavlinkBridge:
     def _refusal(self, msg: Any) -> str | None:
         if self.signing_key is not None and not getattr(msg, "_signed", False):
             signed_flag = msg.get_header().incompat_flags & MAVLINK_IFLAG_SIGNED
-            return "bad signature" if signed_flag else "unsigned"
+            if not signed_flag:
+                return "unsigned"
+            why = self.streams.refusal if self.streams is not None else None
+            return why or "bad signature"
         if msg.get_srcSystem() != self.gcs_system_id:
             return f"not the ground station (system {msg.get_srcSystem()})"
         return None

@@ -39,10 +39,11 @@ class InputError(DigsiteError):
         super().__init__(self.__str__())
 
     def __str__(self) -> str:
-        where = self.file or "<input>"
+        # a command-line option has no file: its field says where
+        where = "" if self.file is None and self.field else self.file or "<input>"
         if self.line is not None:
             where += f":{self.line}"
-        text = f"{where}: "
+        text = f"{where}: " if where else ""
         if self.field:
             text += f"{self.field}: "
         text += self.message

@@ -24,6 +24,16 @@ from base.validation import Fields
 
 TaskKind = str  # a registered task kind's name: "trench", "pile", "large_pile", a plugin's
 
+# Physical bounds of a task file's figures: a site is at most 100 km across, a zone at most
+# 500 m long and 200 m wide (plans and simulated terrain grow with both), digging at most 30 m.
+SITE_M = 1.0e5
+ZONE_LENGTH_M = 500.0
+ZONE_WIDTH_M = 200.0
+DEPTH_M = 30.0
+HEIGHT_M = 1.0e4
+ANGLE_DEG = 360.0
+BASE_FRAME_M = 100.0
+
 
 class DumpMode(str, Enum):
     FIXED = "fixed"  # one point in the base frame, every cycle
@@ -137,7 +147,7 @@ class Task:
             message,
             file=self.source_file or None,
             field=field_name,
-            line=self.field_lines.get(field_name.split(".")[0]),
+            line=self.field_lines.get(field_name, self.field_lines.get(field_name.split(".")[0])),
             valid=valid,
         )
 
@@ -167,6 +177,9 @@ def parse_task(
     start = _start_pose(f) if f.has("start_pose") else None
     f.done()
     lines = dict(getattr(f.data, "key_lines", {}))
+    for key in ("dump", "zone", "end_condition", "start_pose"):  # nested fields' lines too
+        sub = f.data.get(key)
+        lines |= {f"{key}.{k}": n for k, n in getattr(sub, "key_lines", {}).items()}
     return Task(
         kind,
         name,
@@ -189,12 +202,12 @@ def parse_task(
 def read_line_zone(f: Fields) -> tuple[Zone, float, float]:
     """A zone given by its start point, heading, length and width (a trench): zone, ground,
     floor."""
-    sx, sy = f.vector("start_m", 2, unit="m")
-    heading = math.radians(f.number("heading_deg", unit="deg"))
-    length = f.number("length_m", positive=True, unit="m")
-    width = f.number("width_m", positive=True, unit="m")
-    depth = f.number("depth_m", positive=True, unit="m")
-    ground = f.number("ground_height_m", 0.0, unit="m")
+    sx, sy = f.vector("start_m", 2, unit="m", lo=-SITE_M, hi=SITE_M)
+    heading = math.radians(f.number("heading_deg", lo=-ANGLE_DEG, hi=ANGLE_DEG, unit="deg"))
+    length = f.number("length_m", positive=True, hi=ZONE_LENGTH_M, unit="m")
+    width = f.number("width_m", positive=True, hi=ZONE_WIDTH_M, unit="m")
+    depth = f.number("depth_m", positive=True, hi=DEPTH_M, unit="m")
+    ground = f.number("ground_height_m", 0.0, lo=-HEIGHT_M, hi=HEIGHT_M, unit="m")
     return Zone(sx, sy, heading, length, width), ground, ground - depth
 
 
@@ -202,22 +215,28 @@ def read_area_zone(f: Fields) -> tuple[Zone, float, float]:
     """A ``zone:`` mapping (heading, length, width, corner or centre) with the material top and
     goal height (a pile): zone, top, goal."""
     z = f.child("zone")
-    heading = math.radians(z.number("heading_deg", unit="deg"))
-    length = z.number("length_m", positive=True, unit="m")
-    width = z.number("width_m", positive=True, unit="m")
+    heading = math.radians(z.number("heading_deg", lo=-ANGLE_DEG, hi=ANGLE_DEG, unit="deg"))
+    length = z.number("length_m", positive=True, hi=ZONE_LENGTH_M, unit="m")
+    width = z.number("width_m", positive=True, hi=ZONE_WIDTH_M, unit="m")
     anchor = z.one_of(["corner_m", "centre_m"])
-    ax, ay = z.vector(anchor, 2, unit="m")
+    ax, ay = z.vector(anchor, 2, unit="m", lo=-SITE_M, hi=SITE_M)
     c, s = math.cos(heading), math.sin(heading)
     if anchor == "corner_m":  # the start edge's right-hand corner, looking along the heading
         ox, oy = ax - s * width / 2.0, ay + c * width / 2.0
     else:
         ox, oy = ax - c * length / 2.0, ay - s * length / 2.0
     z.done()
-    top = f.number("material_top_m", unit="m")
-    goal = f.number("goal_height_m", 0.0, unit="m")
+    top = f.number("material_top_m", lo=-HEIGHT_M, hi=HEIGHT_M, unit="m")
+    goal = f.number("goal_height_m", 0.0, lo=-HEIGHT_M, hi=HEIGHT_M, unit="m")
     if not top > goal:
         raise f.fail(
             "material_top_m", f"material top {top} m must be above the goal height {goal} m"
+        )
+    if top - goal > DEPTH_M:
+        raise f.fail(
+            "material_top_m",
+            f"material top {top} m is {top - goal:g} m above the goal height {goal} m",
+            valid=f"at most {DEPTH_M:g} m above goal_height_m",
         )
     return Zone(ox, oy, heading, length, width), top, goal
 
@@ -225,7 +244,7 @@ def read_area_zone(f: Fields) -> tuple[Zone, float, float]:
 def _dump(d: Fields) -> DumpSpec:
     mode = DumpMode(d.string("mode", choices=[m.value for m in DumpMode]))
     if mode is DumpMode.FIXED:
-        x, y, z = d.vector("point_base_m", 3, unit="m")
+        x, y, z = d.vector("point_base_m", 3, unit="m", lo=-BASE_FRAME_M, hi=BASE_FRAME_M)
         if math.hypot(x, y) < 1.0:
             raise d.fail(
                 "point_base_m",
@@ -241,9 +260,9 @@ def _dump(d: Fields) -> DumpSpec:
         if key == "line_map_m":
             return DumpSpec(mode, line_map_m=pts)
         return DumpSpec(mode, points_map_m=pts)
-    timeout = d.number("wait_timeout_s", 600.0, positive=True, unit="s")
-    stand = d.vector("truck_stand_base_m", 2, None, unit="m")
-    heading = d.number("truck_heading_deg", 0.0, unit="deg")
+    timeout = d.number("wait_timeout_s", 600.0, positive=True, hi=86400.0, unit="s")
+    stand = d.vector("truck_stand_base_m", 2, None, unit="m", lo=-BASE_FRAME_M, hi=BASE_FRAME_M)
+    heading = d.number("truck_heading_deg", 0.0, lo=-ANGLE_DEG, hi=ANGLE_DEG, unit="deg")
     d.done()
     return DumpSpec(
         mode,
@@ -255,34 +274,41 @@ def _dump(d: Fields) -> DumpSpec:
 
 def _xyz_list(d: Fields, key: str, minimum: int) -> tuple[tuple[float, float, float], ...]:
     raw = d.raw(key)
-    if not isinstance(raw, list) or len(raw) < minimum:
-        raise d.fail(key, f"expected a list of at least {minimum} [x, y, z] points in metres")
+    if not isinstance(raw, list) or not minimum <= len(raw) <= 1000:
+        raise d.fail(key, f"expected a list of {minimum} to 1000 [x, y, z] points in metres")
     pts = []
     for i, p in enumerate(raw):
         finite = (
             isinstance(p, list)
             and len(p) == 3
             and all(
-                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                isinstance(v, int | float)
+                and not isinstance(v, bool)
+                and abs(v) <= SITE_M  # also keeps float() of a 400-digit integer from overflowing
+                and math.isfinite(v)
                 for v in p
             )
         )
         if not finite:
-            raise d.fail(key, f"item {i} is {p!r}", valid="[x, y, z] in metres")
+            raise d.fail(
+                key,
+                f"item {i} is {str(p)[:60]}",
+                valid=f"[x, y, z] in metres, each within +-{SITE_M:g}",
+            )
         pts.append((float(p[0]), float(p[1]), float(p[2])))
     return tuple(pts)
 
 
 def _end(e: Fields) -> EndCondition:
     mode = EndMode(e.string("mode", "regular", choices=[m.value for m in EndMode]))
-    margin = e.number("margin_m", 0.1, positive=True, unit="m")
+    margin = e.number("margin_m", 0.1, positive=True, hi=10.0, unit="m")
     e.done()
     return EndCondition(mode, margin)
 
 
 def _start_pose(f: Fields) -> Pose2D:
     s = f.child("start_pose")
-    x, y = s.vector("xy_m", 2, unit="m")
-    h = math.radians(s.number("heading_deg", unit="deg"))
+    x, y = s.vector("xy_m", 2, unit="m", lo=-SITE_M, hi=SITE_M)
+    h = math.radians(s.number("heading_deg", lo=-ANGLE_DEG, hi=ANGLE_DEG, unit="deg"))
     s.done()
     return Pose2D(x, y, h)

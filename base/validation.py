@@ -19,6 +19,10 @@ from base.errors import InputError
 E = TypeVar("E", bound=InputError)
 _MISSING: Any = object()
 
+MAX_FILE_BYTES = 1 << 20  # every YAML file a person writes is far below 1 MiB
+MAX_ABS = 1.0e6  # no figure in a task, site or machine file is larger (1000 km, 1e6 s, ...)
+MAX_INT = 2**32 - 1
+
 
 class LineDict(dict[str, Any]):
     """A mapping read from YAML that remembers the line (1-based) of each key."""
@@ -57,19 +61,64 @@ _LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _con
 def read_yaml(path: str | Path, error: type[E]) -> Any:
     """Parse a YAML file safely; syntax errors become ``error`` with the file and line."""
     path = Path(path)
+    return parse_yaml(read_text(path, error), path, error)
+
+
+def read_text(path: str | Path, error: type[E], *, max_bytes: int = MAX_FILE_BYTES) -> str:
+    """A UTF-8 text file of at most ``max_bytes``, or ``error`` saying which limit it breaks.
+
+    Reads at most ``max_bytes + 1`` bytes, so ``/dev/zero`` or a huge file cannot exhaust memory.
+    """
+    path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        if path.exists() and not path.is_dir() and not path.is_file():
+            # a FIFO would block open(), a device never ends
+            raise error("is not a regular file", file=path, valid="a YAML text file")
+        with open(path, "rb") as fh:
+            data = fh.read(max_bytes + 1)
     except FileNotFoundError:
         raise error("file not found", file=path) from None
+    except IsADirectoryError:
+        raise error("is a directory, not a file", file=path) from None
     except OSError as exc:
-        raise error(f"cannot read file: {exc.strerror}", file=path) from None
-    return parse_yaml(text, path, error)
+        raise error(f"cannot read file: {exc.strerror or exc}", file=path) from None
+    if len(data) > max_bytes:
+        raise error(
+            f"file is larger than {max_bytes} bytes",
+            file=path,
+            valid=f"a text file of at most {max_bytes // 1024} KiB",
+        )
+    return decode_text(data, path, error)
+
+
+def decode_text(data: bytes, path: str | Path, error: type[E]) -> str:
+    """``data`` as UTF-8 text without NUL bytes, else ``error`` with the line of the bad byte."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise error(
+            f"not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start})",
+            file=path,
+            line=line,
+            valid="a UTF-8 text file",
+        ) from None
+    if "\x00" in text:
+        line = text[: text.index("\x00")].count("\n") + 1
+        raise error("holds a NUL byte: not a text file", file=path, line=line) from None
+    return text
 
 
 def parse_yaml(text: str, path: str | Path, error: type[E]) -> Any:
     """Parse YAML text (see ``read_yaml``)."""
+    if len(text) > MAX_FILE_BYTES:
+        raise error(f"text is longer than {MAX_FILE_BYTES} characters", file=path)
     try:
         return yaml.load(text, Loader=_LineLoader)
+    except RecursionError:
+        raise error("invalid YAML: nested too deeply", file=path) from None
+    except (ValueError, TypeError, OverflowError) as exc:  # e.g. int("9" * 5000), a bad date
+        raise error(f"invalid YAML value: {_short(str(exc), 120)}", file=path) from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark is not None else None
@@ -93,6 +142,18 @@ def _type_name(value: object) -> str:
         LineDict: "a mapping",
         dict: "a mapping",
     }.get(type(value), type(value).__name__)
+
+
+def _num(x: float) -> str:
+    return f"{x:g}"
+
+
+def _short(value: object, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters (a 400-digit number or a huge list)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**18:
+        return f"an integer of {len(str(abs(value)))} digits"
+    text = repr(value) if not isinstance(value, str) else value
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 class Fields:
@@ -199,22 +260,27 @@ class Fields:
             raise self.fail(
                 key,
                 f"expected a number{' in ' + unit if unit else ''}, "
-                f"got {_type_name(value)} {value!r}",
+                f"got {_type_name(value)} {_short(value)}",
             )
-        x = float(value)
+        lo_, hi_ = lo, hi
+        if lo_ is None:
+            lo_ = 0.0 if (positive or non_negative) else -MAX_ABS
+        if hi_ is None:
+            hi_ = MAX_ABS
+        bounds = f"{_num(lo_)} to {_num(hi_)}{' ' + unit if unit else ''}"
+        shown = _short(value)
+        try:
+            x = float(value)
+        except OverflowError:  # an integer of hundreds of digits
+            raise self.fail(key, f"out of range: {shown}", valid=bounds) from None
         if not math.isfinite(x):
-            raise self.fail(key, f"must be a finite number, got {value!r}")
+            raise self.fail(key, f"must be a finite number, got {shown}", valid=bounds)
         if positive and x <= 0:
-            raise self.fail(key, f"must be positive, got {value!r}", valid="a number > 0")
+            raise self.fail(key, f"must be positive, got {shown}", valid=f"{bounds}, above 0")
         if non_negative and x < 0:
-            raise self.fail(key, f"must not be negative, got {value!r}", valid="a number >= 0")
-        if (lo is not None and x < lo) or (hi is not None and x > hi):
-            raise self.fail(
-                key,
-                f"out of range: {value!r}",
-                valid=f"{lo if lo is not None else '-inf'} to "
-                f"{hi if hi is not None else 'inf'}{' ' + unit if unit else ''}",
-            )
+            raise self.fail(key, f"must not be negative, got {shown}", valid=bounds)
+        if x < lo_ or x > hi_:
+            raise self.fail(key, f"out of range: {shown}", valid=bounds)
         return x
 
     def integer(
@@ -224,9 +290,13 @@ class Fields:
         if value is default and default is not _MISSING:
             return value
         if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(key, f"expected an integer, got {_type_name(value)} {value!r}")
-        if (lo is not None and value < lo) or (hi is not None and value > hi):
-            raise self.fail(key, f"out of range: {value}", valid=f"an integer from {lo} to {hi}")
+            raise self.fail(key, f"expected an integer, got {_type_name(value)} {_short(value)}")
+        lo_ = -MAX_INT if lo is None else lo
+        hi_ = MAX_INT if hi is None else hi
+        if not lo_ <= value <= hi_:
+            raise self.fail(
+                key, f"out of range: {_short(value)}", valid=f"an integer from {lo_} to {hi_}"
+            )
         return value
 
     def string(
@@ -236,21 +306,29 @@ class Fields:
         if value is default and default is not _MISSING:
             return value
         if not isinstance(value, str):
-            raise self.fail(key, f"expected a string, got {_type_name(value)} {value!r}")
+            raise self.fail(key, f"expected a string, got {_type_name(value)} {_short(value)}")
         if choices is not None and value not in choices:
             close = difflib.get_close_matches(value, list(choices), n=1)
             hint = f"; did you mean '{close[0]}'?" if close else ""
-            raise self.fail(key, f"unknown value '{value}'{hint}", valid=", ".join(choices))
+            raise self.fail(key, f"unknown value '{_short(value)}'{hint}", valid=", ".join(choices))
         return value
 
     def boolean(self, key: str, default: Any = _MISSING) -> bool:
         value = self.raw(key, default)
         if not isinstance(value, bool):
-            raise self.fail(key, f"expected true or false, got {_type_name(value)} {value!r}")
+            raise self.fail(key, f"expected true or false, got {_type_name(value)} {_short(value)}")
         return value
 
     def vector(
-        self, key: str, n: int, default: Any = _MISSING, *, unit: str = "", positive: bool = False
+        self,
+        key: str,
+        n: int,
+        default: Any = _MISSING,
+        *,
+        unit: str = "",
+        positive: bool = False,
+        lo: float | None = None,
+        hi: float | None = None,
     ) -> tuple[float, ...]:
         value = self.raw(key, default)
         if value is default and default is not _MISSING:
@@ -259,11 +337,11 @@ class Fields:
             raise self.fail(
                 key,
                 f"expected a list of {n} numbers{' in ' + unit if unit else ''}, "
-                f"got {_type_name(value)} {value!r}",
+                f"got {_type_name(value)} {_short(value)}",
             )
         return tuple(
             self._check_number(
-                key, v, positive=positive, non_negative=False, lo=None, hi=None, unit=unit
+                key, v, positive=positive, non_negative=False, lo=lo, hi=hi, unit=unit
             )
             for v in value
         )

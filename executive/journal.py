@@ -8,15 +8,17 @@ checkpoint row always points at a complete file.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
 import sqlite3
 import time
+import zipfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from base.errors import DigsiteError
 
@@ -49,31 +51,93 @@ class Checkpoint:
     state: dict[str, Any]
 
 
+TABLES = ("checkpoints", "events", "meta", "subtasks")
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _guarded(method: _F) -> _F:
+    """SQLite and JSON failures of a damaged journal become a ``JournalError`` naming it."""
+
+    @functools.wraps(method)
+    def wrapper(self: Journal, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return method(self, *args, **kwargs)
+        except sqlite3.DatabaseError as exc:
+            raise self.damaged(f"SQLite says: {exc}") from None
+        except (ValueError, TypeError, KeyError) as exc:  # JSON or a column of the wrong type
+            raise self.damaged(f"unreadable entry ({type(exc).__name__}: {exc})") from None
+
+    return wrapper  # type: ignore[return-value]
+
+
 class Journal:
-    """Append-only record of a run in ``run_dir/journal.sqlite``."""
+    """Append-only record of a run in ``run_dir/journal.sqlite``.
+
+    Opening an existing journal runs ``PRAGMA integrity_check`` and checks its tables; any
+    damage then or later is a ``JournalError`` that names the file, says what is wrong and
+    which checkpoint is the newest intact one.
+    """
 
     def __init__(self, run_dir: str | Path, *, create: bool) -> None:
         self.run_dir = Path(run_dir)
         self.path = self.run_dir / "journal.sqlite"
-        if not create and not self.path.exists():
+        if not create and not self.path.is_file():
             raise JournalError(f"{self.path}: no journal to resume (is this a run directory?)")
+        if not create and not (self.run_dir / "checkpoints").is_dir():
+            raise JournalError(f"{self.run_dir / 'checkpoints'}: missing; not a whole run")
         self.run_dir.mkdir(parents=True, exist_ok=True)
         (self.run_dir / "checkpoints").mkdir(exist_ok=True)
-        self.db = sqlite3.connect(self.path, isolation_level=None)
+        try:
+            self.db = sqlite3.connect(self.path, isolation_level=None)
+        except sqlite3.Error as exc:
+            raise JournalError(f"{self.path}: cannot open: {exc}") from None
+        self._open(create)
+
+    @_guarded
+    def _open(self, create: bool) -> None:
+        if not create:
+            result = [r[0] for r in self.db.execute("PRAGMA integrity_check(20)")]
+            if result != ["ok"]:
+                raise self.damaged("integrity check failed: " + "; ".join(map(str, result[:3])))
+            found = {
+                r[0] for r in self.db.execute("SELECT name FROM sqlite_master WHERE type='table'")
+            }
+            missing = [t for t in TABLES if t not in found]
+            if missing:
+                raise self.damaged(f"table(s) {', '.join(missing)} missing")
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.execute("PRAGMA synchronous=FULL")
-        self.db.executescript(SCHEMA)
+        if create:
+            self.db.executescript(SCHEMA)
+
+    def damaged(self, what: str) -> JournalError:
+        """The refusal for a damaged journal, naming the newest intact checkpoint file."""
+        return JournalError(
+            f"{self.path}: damaged journal: {what}. {self._last_good_hint()}"
+            " Restore journal.sqlite (and journal.sqlite-wal) from a copy to resume, or start a"
+            " new run with another --out"
+        )
+
+    def _last_good_hint(self) -> str:
+        files = sorted((self.run_dir / "checkpoints").glob("*.ckpt"), reverse=True)
+        for path in files:
+            if zipfile.is_zipfile(path):  # a checkpoint is an .npz archive
+                return f"The newest intact checkpoint file is {path}."
+        return "No intact checkpoint file is left."
 
     # -- meta ------------------------------------------------------------------------------
+    @_guarded
     def set_meta(self, **values: Any) -> None:
         with self._tx():
             for k, v in values.items():
                 self.db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (k, json.dumps(v)))
 
+    @_guarded
     def meta(self) -> dict[str, Any]:
-        return {k: json.loads(v) for k, v in self.db.execute("SELECT key, value FROM meta")}
+        return {str(k): json.loads(v) for k, v in self.db.execute("SELECT key, value FROM meta")}
 
     # -- events ----------------------------------------------------------------------------
+    @_guarded
     def event(
         self,
         sim_time_s: float,
@@ -100,6 +164,7 @@ class Journal:
             ),
         )
 
+    @_guarded
     def events(self, kind: str | None = None) -> list[dict[str, Any]]:
         sql = "SELECT sim_time_s, kind, subtask, name, status, reason, data FROM events"
         rows = self.db.execute(
@@ -114,6 +179,7 @@ class Journal:
         return out
 
     # -- sub-tasks -------------------------------------------------------------------------
+    @_guarded
     def subtask_started(self, subtask: str, route_point: int, sim_time_s: float) -> None:
         with self._tx():
             self.db.execute(
@@ -123,6 +189,7 @@ class Journal:
             )
             self.event(sim_time_s, "subtask", subtask=subtask, status="started")
 
+    @_guarded
     def subtask_finished(
         self,
         subtask: str,
@@ -142,6 +209,7 @@ class Journal:
                 sim_time_s, "subtask", subtask=subtask, status=status, reason=reason, data=data
             )
 
+    @_guarded
     def subtasks(self) -> dict[str, dict[str, Any]]:
         rows = self.db.execute(
             "SELECT id, route_point, status, started_s, finished_s, cycles, data FROM subtasks"
@@ -159,10 +227,20 @@ class Journal:
         }
 
     # -- checkpoints -----------------------------------------------------------------------
+    @_guarded
     def checkpoint(
-        self, subtask: str, sim_time_s: float, write: Callable[[Path], None], state: dict[str, Any]
+        self,
+        subtask: str,
+        sim_time_s: float,
+        write: Callable[[Path], None],
+        state: dict[str, Any],
+        *,
+        meta: dict[str, Any] | None = None,
+        run_event: dict[str, Any] | None = None,
     ) -> Checkpoint:
-        """Write a world checkpoint with ``write(path)`` atomically, then commit its row."""
+        """Write a world checkpoint with ``write(path)`` atomically, then commit its row, with
+        ``meta`` entries and a ``run`` event (the run's end) in the same transaction; then copy
+        the WAL into the database, so a copy of the run directory is consistent."""
         seq = 1 + (self.db.execute("SELECT COALESCE(MAX(seq), 0) FROM checkpoints").fetchone()[0])
         final = self.run_dir / "checkpoints" / f"{seq:05d}.ckpt"
         tmp = final.with_suffix(".tmp")
@@ -177,8 +255,14 @@ class Journal:
                 (seq, subtask, sim_time_s, final.name, digest, json.dumps(state)),
             )
             self.event(sim_time_s, "checkpoint", subtask=subtask, data={"seq": seq})
+            if meta:
+                self.set_meta(**meta)
+            if run_event is not None:
+                self.event(sim_time_s, "run", **run_event)
+        self.db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
         return Checkpoint(seq, subtask, sim_time_s, final, state)
 
+    @_guarded
     def last_checkpoint(self) -> Checkpoint | None:
         row = self.db.execute(
             "SELECT seq, subtask, sim_time_s, file, sha256, state FROM checkpoints"
@@ -186,10 +270,29 @@ class Journal:
         ).fetchone()
         if row is None:
             return None
-        path = self.run_dir / "checkpoints" / row[3]
-        if not path.exists() or hashlib.sha256(path.read_bytes()).hexdigest() != row[4]:
-            raise JournalError(f"{path}: checkpoint {row[0]} is missing or damaged")
-        return Checkpoint(row[0], row[1], row[2], path, json.loads(row[5]))
+        path = self.run_dir / "checkpoints" / str(row[3])
+        if not path.is_file() or hashlib.sha256(path.read_bytes()).hexdigest() != row[4]:
+            raise JournalError(
+                f"{path}: checkpoint {row[0]} is missing or damaged. {self._last_good_row(row[0])}"
+            )
+        state = json.loads(row[5])
+        if not isinstance(state, dict):
+            raise self.damaged(f"checkpoint {row[0]}'s state is not a mapping")
+        return Checkpoint(row[0], row[1], row[2], path, state)
+
+    def _last_good_row(self, bad_seq: int) -> str:
+        rows = self.db.execute(
+            "SELECT seq, subtask, file, sha256 FROM checkpoints WHERE seq < ? ORDER BY seq DESC",
+            (bad_seq,),
+        )
+        for seq, subtask, name, digest in rows:
+            path = self.run_dir / "checkpoints" / str(name)
+            if path.is_file() and hashlib.sha256(path.read_bytes()).hexdigest() == digest:
+                return (
+                    f"The last good checkpoint is {seq} ({path}, after sub-task {subtask}); "
+                    "restore the damaged file from a copy to resume"
+                )
+        return "No earlier checkpoint is intact; start a new run"
 
     def close(self) -> None:
         self.db.close()

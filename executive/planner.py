@@ -13,16 +13,37 @@ import math
 
 import numpy as np
 
+from base.errors import PlanningError
 from base.geometry import Pose2D, as_points, wrap_angle
 from base.plan import BaseMove, PathSegment, Plan, SegmentKind, TaskSummary
 from base.tasks import DumpMode, DumpSpec, Task, TaskKind
 from executive.kinds.spec import task_kind
+from skills.machine import BasePose
 from skills.machine_model import MachineModel
+from skills.mrsp import dump_target
 
 
 def plan_task(task: Task, model: MachineModel) -> Plan:
     """Divide ``task`` into route points and sub-task regions for ``model``."""
-    return task_kind(task.kind, file=task.source_file or None).plan(task, model)
+    spec = task_kind(task.kind, file=task.source_file or None)
+    check_fixed_dump(task, model)
+    return spec.plan(task, model)
+
+
+def check_fixed_dump(task: Task, model: MachineModel) -> None:
+    """A fixed dump point the arm cannot reach fails every cycle: refuse it at plan time."""
+    if task.dump.mode is not DumpMode.FIXED or task.dump.point_base_m is None:
+        return
+    try:
+        dump_target(task.dump, BasePose(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), model)
+    except PlanningError as exc:
+        x, y, z = task.dump.point_base_m
+        raise task.error(
+            "dump.point_base_m",
+            f"[{x:g}, {y:g}, {z:g}] m is out of the {model.display_name}'s dumping reach ({exc})",
+            valid=f"a point the arm reaches, {model.r_min_m:g} to {model.r_max_m:g} m "
+            "from the swing axis is safe",
+        ) from None
 
 
 # -- moves ---------------------------------------------------------------------------------------

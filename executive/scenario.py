@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from base.errors import InputError
 from base.geometry import Pose2D
 from base.plan import Plan
 from base.tasks import DumpMode, Task
@@ -62,6 +63,37 @@ def site_bounds(
     return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
 
+MAX_GRID_CELLS = 16_000_000  # one float64 height grid of 128 MB; the world keeps a few of them
+
+
+def check_grid(
+    task: Task, plan: Plan, model: MachineModel, options: SiteOptions, *, field: str
+) -> None:
+    """Refuse a terrain resolution whose grid over this task's site would not fit in memory."""
+    start = start_pose(task, plan, options.approach_m)
+    check_grid_bounds(site_bounds(task, plan, model, start), options.resolution_m, field=field)
+
+
+def check_grid_bounds(
+    bounds: tuple[float, float, float, float], resolution_m: float, *, field: str
+) -> None:
+    """Refuse a resolution whose grid over ``bounds`` (x0, y0, x1, y1) would not fit in memory."""
+    x0, y0, x1, y1 = bounds
+    res = resolution_m
+    if not (math.isfinite(res) and res > 0):
+        raise InputError(f"{res!r} m is not a resolution", field=field, valid="a number > 0")
+    cells = max(2, round((x1 - x0) / res)) * max(2, round((y1 - y0) / res))
+    if cells > MAX_GRID_CELLS:
+        finest = math.sqrt((x1 - x0) * (y1 - y0) / MAX_GRID_CELLS)
+        raise InputError(
+            f"{res:g} m over this {x1 - x0:.0f} x {y1 - y0:.0f} m site is a grid of {cells:.3g} "
+            f"cells ({cells * 8 / 2**30:.1f} GiB per height map), over the limit of "
+            f"{MAX_GRID_CELLS:.3g}",
+            field=field,
+            valid=f"a resolution of at least {math.ceil(finest * 1000) / 1000:g} m",
+        )
+
+
 def build_world(
     task: Task,
     plan: Plan,
@@ -73,6 +105,7 @@ def build_world(
     """The world for a single-excavator run (``digsite run``)."""
 
     opts = options or SiteOptions()
+    check_grid(task, plan, model, opts, field="resolution_m")
     start = start_pose(task, plan, opts.approach_m)
     ground = task_kind(task.kind).ground_height_m(task)
     terrain = site_terrain(site_bounds(task, plan, model, start), opts.resolution_m, ground)
@@ -91,6 +124,7 @@ def site_terrain(
     bounds: tuple[float, float, float, float], resolution_m: float, ground_m: float
 ) -> Terrain:
     """Level ground over ``bounds`` (x0, y0, x1, y1) at ``ground_m``."""
+    check_grid_bounds(bounds, resolution_m, field="resolution_m")
     x0, y0, x1, y1 = bounds
     return Terrain.flat(x0, y0, x1 - x0, y1 - y0, resolution_m, height_m=ground_m)
 

@@ -11,22 +11,27 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import math
+import os
 import shutil
 import tempfile
+import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 import py_trees
 
-from base.errors import DigsiteError
+from base.errors import TaskFileError, TreeFileError
 from base.plan import Plan
 from base.tasks import Task
+from base.validation import read_text
 from executive.compiler import CompileOptions, compile_plan, export_tree_xml, tree_id_for
 from executive.journal import Journal, JournalError
-from executive.kinds import load_task, parse_task_text
+from executive.kinds import parse_task_text
+from executive.outputs import OutputError, atomic_output, check_output_dir
 from executive.planner import plan_task
 from executive.plotting import plot_plan
 from executive.report import (
@@ -39,7 +44,7 @@ from executive.report import (
     zone_metrics,
 )
 from executive.runner import Agent, ProgressBar, Runner, RunOutcome, want_progress
-from executive.scenario import SiteOptions, build_world, is_truck_task, truck_stand
+from executive.scenario import SiteOptions, build_world, check_grid, is_truck_task, truck_stand
 from executive.trucks import TruckShuttle
 from sim.checkpoint import restore_into as restore_checkpoint
 from sim.checkpoint import save as save_checkpoint
@@ -52,6 +57,8 @@ from trees.xml import load_tree
 
 EXCAVATOR_ID = "exc1"
 JOURNAL_VERSION = 1
+ENDED = ("SUCCESS", "FAILURE")
+END_CHECKPOINT = "<end>"
 
 
 @dataclass(frozen=True)
@@ -109,7 +116,7 @@ class Session:
             task,
             plan,
             model,
-            SiteOptions(cfg.resolution_m, cfg.seed, hard_layer_depth_m=cfg.hard_layer_depth_m),
+            _site_options(cfg),
             excavator_id=EXCAVATOR_ID,
         )
         self.machine = self.world.machines[EXCAVATOR_ID]
@@ -214,7 +221,13 @@ class Session:
         t = self.world.time_s
         cycles = sum(1 for c in self.context.records.cycles if c.subtask == sid)
         self.journal.subtask_finished(sid, t, "done", cycles=cycles)
-        self.journal.checkpoint(sid, t, self.write_checkpoint, self.state())
+        self.journal.checkpoint(
+            sid, t, self.write_checkpoint, self.state(), meta={"wall_time_s": self._wall_s()}
+        )
+
+    def _wall_s(self) -> float:
+        """Wall time of every segment of this run so far (each resume adds one)."""
+        return self._wall_before_s + (time.perf_counter() - self._segment_start)
 
     def _primitive(self, name: str, subtask: str, status: str, reason: str | None) -> None:
         self.journal.event(
@@ -251,14 +264,28 @@ class Session:
         if self.shuttle is not None:
             self.shuttle.tick(self.world.time_s, self.machine.busy)
         self.journal.event(self.world.time_s, "run", status="resumed" if resumed else "started")
+        self._wall_before_s = float(meta.get("wall_time_s", 0.0))
+        self._segment_start = time.perf_counter()
         outcome = runner.run(max_sim_s=self.cfg.max_sim_s)
-        self.journal.event(
-            self.world.time_s,
-            "run",
-            status=outcome.status,
-            reason=outcome.reasons.get(EXCAVATOR_ID),
-        )
-        summary = self.finish(outcome, resumed)
+        wall = self._wall_s()
+        end: dict[str, Any] = {
+            "status": outcome.status,
+            "reason": outcome.reasons.get(EXCAVATOR_ID),
+            "data": {"sim_time_s": outcome.sim_time_s, "ticks": outcome.ticks},
+        }
+        if outcome.status in ENDED:  # the end state, so a lost report can be written again
+            self.journal.checkpoint(
+                END_CHECKPOINT,
+                self.world.time_s,
+                self.write_checkpoint,
+                self.state(),
+                meta={"wall_time_s": wall},
+                run_event=end,
+            )
+        else:
+            self.journal.set_meta(wall_time_s=wall)
+            self.journal.event(self.world.time_s, "run", **end)
+        summary = self.finish(outcome, resumed, wall_time_s=wall)
         for obs in self.observers:
             obs.on_finish(self, summary)
         return summary
@@ -266,7 +293,29 @@ class Session:
     def _volume_above_goal_m3(self) -> float:
         return zone_metrics(self.world.terrain, self.plan, self.design)["volume_above_goal_m3"]
 
-    def finish(self, outcome: RunOutcome, resumed: bool) -> dict[str, Any]:
+    def complete_report(self, ended: dict[str, Any]) -> dict[str, Any]:
+        """Write the report of a run that ended (journal and end checkpoint) before it was."""
+        self.build_tree()  # the context the report reads, restored from the end checkpoint
+        data = ended.get("data") or {}
+        outcome = RunOutcome(
+            ended["status"],
+            float(data.get("sim_time_s", self.world.time_s)),
+            0.0,
+            int(data.get("ticks", 0)),
+            {EXCAVATOR_ID: ended.get("reason")},
+        )
+        wall = float(self.journal.meta().get("wall_time_s", 0.0))
+        note = "report written by --resume from the journal and the end checkpoint"
+        return self.finish(outcome, resumed=True, wall_time_s=wall, extra_notes=(note,))
+
+    def finish(
+        self,
+        outcome: RunOutcome,
+        resumed: bool,
+        *,
+        wall_time_s: float,
+        extra_notes: tuple[str, ...] = (),
+    ) -> dict[str, Any]:
         meta = self.journal.meta()
         metrics = zone_metrics(self.world.terrain, self.plan, self.design)
         fit = tolerance_metrics(self.world.terrain, self.plan, self.design, self.tolerance_m)
@@ -276,8 +325,7 @@ class Session:
         cycles = self.context.records.cycles
         fills = [c.fill_ratio for c in cycles]
         budget = self.world.soil_budget()
-        wall = float(meta.get("wall_time_s", 0.0)) + outcome.wall_time_s
-        self.journal.set_meta(wall_time_s=wall)
+        wall = wall_time_s
         summary = {
             "status": outcome.status,
             "reason": outcome.reasons.get(EXCAVATOR_ID),
@@ -308,19 +356,28 @@ class Session:
             "terrain_digest": self.world.terrain.digest(),
             "trucks_loaded": len(self.shuttle.loads) if self.shuttle else 0,
             "resumed": resumed,
-            "notes": self.context.records.notes,
+            "notes": [*self.context.records.notes, *extra_notes],
             "out_dir": str(self.out),
         }
-        render_world(
-            self.world,
-            self.out / "terrain_after.png",
-            title=f"{self.task.name}: after",
-            polygons=[self.plan.task.zone_polygon_map],
-        )
-        plot_fill(self.context.records, self.model.bucket_heaped_m3, self.out / "fill.png")
-        write_json(self.out / "kpis.json", summary)
-        write_json(self.out / "summary.json", summary)
+        self._write_report(summary)
         return summary
+
+    def _write_report(self, summary: dict[str, Any]) -> None:
+        """Each file whole (temporary name, then rename); ``summary.json`` last, so its presence
+        means the report is complete."""
+        with atomic_output(self.out / "terrain_after.png") as tmp:
+            render_world(
+                self.world,
+                tmp,
+                title=f"{self.task.name}: after",
+                polygons=[self.plan.task.zone_polygon_map],
+            )
+        with atomic_output(self.out / "fill.png") as tmp:
+            plot_fill(self.context.records, self.model.bucket_heaped_m3, tmp)
+        with atomic_output(self.out / "kpis.json") as tmp:
+            write_json(tmp, summary)
+        with atomic_output(self.out / "summary.json") as tmp:
+            write_json(tmp, summary)
 
 
 def cycle_figures(cycles: Sequence[CycleRecord], model: MachineModel, task: Task) -> dict[str, Any]:
@@ -348,23 +405,17 @@ def cycle_figures(cycles: Sequence[CycleRecord], model: MachineModel, task: Task
 
 
 def start(cfg: RunConfig, observers: Sequence[RunObserver] = ()) -> dict[str, Any]:
-    """A new run in ``cfg.out_dir``."""
-    out = Path(cfg.out_dir)
-    if (out / "journal.sqlite").exists():
-        raise DigsiteError(
-            f"{out} already holds a run; resume it with `digsite run --resume "
-            f"{out}` or choose another --out"
-        )
-    text = Path(cfg.task_path).read_text(encoding="utf-8") if Path(cfg.task_path).exists() else None
-    if text is None:
-        load_task(cfg.task_path)  # raises the clear file-not-found error
-        raise AssertionError("unreachable")
+    """A new run in ``cfg.out_dir``: everything is checked first, then the run directory appears
+    complete (journal meta, plan, tree, pictures) by one rename, or not at all."""
+    out = _check_new_run_dir(Path(cfg.out_dir))
+    text = read_text(cfg.task_path, TaskFileError)
     task = parse_task_text(text, cfg.task_path, machine=cfg.machine)
     model = get_machine(
         task.machine,
         cfg.machine_dirs,
         file=None if cfg.machine else cfg.task_path,
         field="--machine" if cfg.machine else "machine",
+        line=None if cfg.machine else task.field_lines.get("machine"),
     )
     if cfg.tree_path:
         registry = with_palettes(cfg.nodes_models)
@@ -373,21 +424,85 @@ def start(cfg: RunConfig, observers: Sequence[RunObserver] = ()) -> dict[str, An
             load_tree(cfg.tree_path, registry, namespace=f"/{EXCAVATOR_ID}/", instantiate=False)
         )
     plan = plan_task(task, model)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "plan.json").write_text(plan.to_json() + "\n", encoding="utf-8")
     if cfg.tree_path:
-        shutil.copyfile(cfg.tree_path, out / "tree.xml")
-    else:
-        export_tree_xml(
-            plan,
-            out / "tree.xml",
-            namespace=f"/{EXCAVATOR_ID}/",
-            options=CompileOptions(backend=cfg.backend),
+        check_tree_against_plan(cfg.tree_path, plan)
+    check_grid(task, plan, model, _site_options(cfg), field="--resolution")
+    tmp = _partial_dir(out)
+    try:
+        session = _create_run(cfg, task, model, plan, text, tmp, observers)
+        os.replace(tmp, out)  # onto nothing, or onto an empty directory
+        _fsync_dir(out.parent)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    session.journal = Journal(out, create=False)
+    return session.execute(resumed=False)
+
+
+def _site_options(cfg: RunConfig) -> SiteOptions:
+    return SiteOptions(cfg.resolution_m, cfg.seed, hard_layer_depth_m=cfg.hard_layer_depth_m)
+
+
+def _check_new_run_dir(out: Path) -> Path:
+    check_output_dir(out, "--out")
+    if (out / "journal.sqlite").exists():
+        raise OutputError(
+            f"already holds a run; resume it with `digsite run --resume {out}`",
+            file=out,
+            field="--out",
+            valid="a new or empty directory",
         )
-    journal = Journal(out, create=True)
+    if out.is_dir() and any(out.iterdir()):
+        raise OutputError(
+            "exists and is not empty", file=out, field="--out", valid="a new or empty directory"
+        )
+    return out
+
+
+def _partial_dir(out: Path) -> Path:
+    """A fresh hidden directory beside ``out``; leftovers of killed starts are removed."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    for old in out.parent.glob(f".{out.name}.partial-*"):
+        pid = old.name.rpartition("-")[2]
+        if not pid.isdigit() or not _alive(int(pid)):
+            shutil.rmtree(old, ignore_errors=True)
+    tmp = out.parent / f".{out.name}.partial-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    return tmp
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _create_run(
+    cfg: RunConfig,
+    task: Task,
+    model: MachineModel,
+    plan: Plan,
+    text: str,
+    tmp: Path,
+    observers: Sequence[RunObserver],
+) -> Session:
+    journal = Journal(tmp, create=True)
     session = Session(cfg, task, model, plan, journal, observers)
     target = zone_metrics(session.world.terrain, plan, session.design)["volume_above_goal_m3"]
-    journal.set_meta(
+    journal.set_meta(  # meta first: a journal without it is never seen under the real name
         version=JOURNAL_VERSION,
         config=asdict(cfg),
         task_text=text,
@@ -398,36 +513,137 @@ def start(cfg: RunConfig, observers: Sequence[RunObserver] = ()) -> dict[str, An
         tree_id=tree_id_for(plan),
         wall_time_s=0.0,
     )
-
-    plot_plan(plan, out / "plan.png")
+    (tmp / "plan.json").write_text(plan.to_json() + "\n", encoding="utf-8")
+    if cfg.tree_path:
+        shutil.copyfile(cfg.tree_path, tmp / "tree.xml")
+    else:
+        export_tree_xml(
+            plan,
+            tmp / "tree.xml",
+            namespace=f"/{EXCAVATOR_ID}/",
+            options=CompileOptions(backend=cfg.backend),
+        )
+    plot_plan(plan, tmp / "plan.png")
     render_world(
         session.world,
-        out / "terrain_before.png",
+        tmp / "terrain_before.png",
         title=f"{task.name}: before",
         polygons=[plan.task.zone_polygon_map],
     )
-    return session.execute(resumed=False)
+    journal.close()
+    return session
+
+
+def check_tree_against_plan(tree_path: str, plan: Plan) -> None:
+    """Literal route points and sub-tasks in an authored tree must exist in the plan."""
+
+    loaded = load_tree(tree_path, namespace=f"/{EXCAVATOR_ID}/")
+    n = len(plan.route_points)
+    ids = {s.id for s in plan.subtasks}
+    for node in loaded.root.iterate():
+        ports = getattr(node, "ports", None)
+        values = getattr(ports, "values", None)
+        if not isinstance(values, dict):
+            continue
+        rp = values.get("route_point")
+        if rp is not None and not (isinstance(rp, int) and 0 <= rp < n):
+            raise TreeFileError(
+                f"route point {rp!r} is not in the plan of this task",
+                file=tree_path,
+                field=f"{node.name}.route_point",
+                valid=f"0 to {n - 1}, or a blackboard pointer such as {{route_point}}",
+            )
+        sid = values.get("subtask")
+        if sid is not None and sid not in ids:
+            raise TreeFileError(
+                f"sub-task {sid!r} is not in the plan of this task",
+                file=tree_path,
+                field=f"{node.name}.subtask",
+                valid=", ".join(sorted(ids)[:8]) + (", ..." if len(ids) > 8 else ""),
+            )
+
+
+_CONFIG_TYPES: dict[str, tuple[type, ...]] = {
+    "task_path": (str,),
+    "out_dir": (str,),
+    "machine": (str, type(None)),
+    "machine_dirs": (list,),
+    "tree_path": (str, type(None)),
+    "seed": (int,),
+    "resolution_m": (float, int),
+    "realtime": (bool,),
+    "max_sim_s": (float, int),
+    "backend": (str,),
+    "hard_layer_depth_m": (float, int, type(None)),
+}
+
+
+def _config_from_meta(journal: Journal, meta: dict[str, Any], run_dir: str) -> RunConfig:
+    """The run's configuration from its journal, or a ``JournalError`` naming the bad entry."""
+    if meta.get("version") != JOURNAL_VERSION:
+        raise JournalError(
+            f"{journal.path}: journal version {meta.get('version')!r} is not {JOURNAL_VERSION}"
+            " (not a digsite run journal, or a damaged one)"
+        )
+    for key in ("config", "task_text", "plan_sha256", "fingerprint", "volume_target_m3"):
+        if key not in meta:
+            raise JournalError(f"{journal.path}: meta entry '{key}' is missing; start a new run")
+    config = meta["config"]
+    if not isinstance(config, dict):
+        raise JournalError(f"{journal.path}: meta entry 'config' is not a mapping")
+    for key, types in _CONFIG_TYPES.items():
+        value = config.get(key, _ABSENT)
+        if (
+            value is _ABSENT
+            or isinstance(value, bool) != (bool in types)
+            or not isinstance(value, types)
+        ):
+            raise JournalError(
+                f"{journal.path}: meta entry config.{key} is {value!r}"
+                if value is not _ABSENT
+                else f"{journal.path}: meta entry config.{key} is missing; start a new run"
+            )
+    for key, (lo, hi) in _CONFIG_RANGES.items():
+        value = config[key]
+        if value is not None and not (math.isfinite(value) and lo <= value <= hi):
+            raise JournalError(
+                f"{journal.path}: meta entry config.{key} = {value!r} is not {lo:g} to {hi:g}"
+            )
+    if config["backend"] not in ("hybrid_astar", "ompl"):
+        raise JournalError(f"{journal.path}: meta entry config.backend is {config['backend']!r}")
+    if not isinstance(meta["task_text"], str):
+        raise JournalError(f"{journal.path}: meta entry 'task_text' is not text")
+    if not isinstance(meta.get("wall_time_s", 0.0), int | float):
+        raise JournalError(f"{journal.path}: meta entry 'wall_time_s' is not a number")
+    palettes = config.get("nodes_models", [])
+    if not (isinstance(palettes, list) and all(isinstance(p, str) for p in palettes)):
+        raise JournalError(f"{journal.path}: meta entry config.nodes_models is {palettes!r}")
+    values = {k: config[k] for k in _CONFIG_TYPES}
+    values |= {
+        "machine_dirs": tuple(config["machine_dirs"]),
+        "nodes_models": tuple(palettes),
+        "out_dir": str(run_dir),
+    }
+    return RunConfig(**values)
+
+
+_ABSENT: Any = object()
+_CONFIG_RANGES = {  # as the CLI bounds them (executive/commands/run.py)
+    "seed": (0, 2**32 - 1),
+    "resolution_m": (0.02, 2.0),
+    "max_sim_s": (1e-9, 30 * 86400.0),
+    "hard_layer_depth_m": (1e-9, 50.0),
+}
 
 
 def resume(
     run_dir: str, *, progress: bool | None = None, observers: Sequence[RunObserver] = ()
 ) -> dict[str, Any]:
-    """Continue the run in ``run_dir`` from its last finished sub-task."""
+    """Continue the run in ``run_dir`` from its last finished sub-task; complete the report of
+    a run that ended before its report was written."""
     journal = Journal(run_dir, create=False)
     meta = journal.meta()
-    if meta.get("version") != JOURNAL_VERSION:
-        raise JournalError(
-            f"{journal.path}: journal version {meta.get('version')!r} is not {JOURNAL_VERSION}"
-        )
-    cfg = RunConfig(
-        **{
-            **meta["config"],
-            "machine_dirs": tuple(meta["config"]["machine_dirs"]),
-            "nodes_models": tuple(meta["config"].get("nodes_models", ())),
-            "out_dir": str(run_dir),
-            "progress": progress,
-        }
-    )
+    cfg = replace(_config_from_meta(journal, meta, run_dir), progress=progress)
     task = parse_task_text(meta["task_text"], cfg.task_path, machine=cfg.machine)
     model = get_machine(task.machine, cfg.machine_dirs)
     plan = plan_task(task, model)
@@ -436,11 +652,11 @@ def resume(
             f"{journal.path}: the task now plans differently (machine model or "
             "digsite changed); start a new run"
         )
-    finished = [e for e in journal.events("run") if e["status"] in ("SUCCESS", "FAILURE")]
-    if finished:
+    finished = [e for e in journal.events("run") if e["status"] in ENDED]
+    if finished and (Path(run_dir) / "summary.json").is_file():
         raise JournalError(
             f"{journal.path}: this run already ended with {finished[-1]['status']}"
-            "; nothing to resume"
+            f" and its report is complete in {run_dir}; nothing to resume"
         )
     session = Session(cfg, task, model, plan, journal, observers)
     if session.world.fingerprint() != meta["fingerprint"]:
@@ -449,4 +665,6 @@ def resume(
     if ck is not None:
         session.read_checkpoint(ck.path)
         session.restore(ck.state)
+    if finished:
+        return session.complete_report(finished[-1])
     return session.execute(resumed=True)

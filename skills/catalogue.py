@@ -35,6 +35,17 @@ __all__ = [
 ]
 
 BUNDLED_DIR = Path(__file__).with_name("machines")
+# Sane dimensions, checked before the kinematics allocates anything (its reach scan takes one
+# sample per 0.1 m of arm): from a 1 t mini excavator to the largest mining shovels, with room.
+MAX_LINK_M = 30.0
+MAX_MASS_T = 2000.0
+MAX_RADIUS_M = 60.0
+MAX_SPEED_M_S = 10.0
+MAX_RATE_DEG_S = 360.0
+MAX_ACCEL_DEG_S2 = 3600.0
+MAX_FILES_PER_DIR = 1000
+
+
 # -- loading ------------------------------------------------------------------------------------
 
 
@@ -75,15 +86,21 @@ class _Figures:
 
 def _joint(fig: _Figures, f: Fields, name: str) -> JointLimits:
     j = f.child(name)
-    lo, hi = fig.vector(j, "range_deg", 2, unit="deg")
+    lo, hi = fig.vector(j, "range_deg", 2, unit="deg", lo=-360.0, hi=360.0)
+    if hi - lo > 360.0:
+        raise j.fail(
+            "range_deg",
+            f"spans {hi - lo:g} deg, more than one turn",
+            valid="[lo_deg, hi_deg] within -360..360 with hi - lo <= 360",
+        )
     if not lo < hi:
         raise j.fail(
             "range_deg",
             f"lower bound {lo} must be below upper bound {hi}",
             valid="[lo_deg, hi_deg] with lo < hi",
         )
-    rate = fig.number(j, "rate_deg_s", positive=True, unit="deg/s")
-    accel = fig.number(j, "accel_deg_s2", positive=True, unit="deg/s^2")
+    rate = fig.number(j, "rate_deg_s", positive=True, hi=MAX_RATE_DEG_S, unit="deg/s")
+    accel = fig.number(j, "accel_deg_s2", positive=True, hi=MAX_ACCEL_DEG_S2, unit="deg/s^2")
     j.done()
     return JointLimits(math.radians(lo), math.radians(hi), math.radians(rate), math.radians(accel))
 
@@ -101,40 +118,41 @@ def load_machine(path: str | Path) -> MachineModel:
             valid="letters, digits, '-', '_' or '.'",
         )
     display = f.string("display_name", name)
-    mass = fig.number(f, "mass_t", positive=True, unit="t")
+    mass = fig.number(f, "mass_t", positive=True, hi=MAX_MASS_T, unit="t")
     arm = f.child("arm")
     links = {
-        k: fig.number(arm, k, positive=True, unit="m") for k in ("boom_m", "stick_m", "bucket_m")
+        k: fig.number(arm, k, positive=True, hi=MAX_LINK_M, unit="m")
+        for k in ("boom_m", "stick_m", "bucket_m")
     }
-    foot_x = fig.number(arm, "boom_foot_x_m", non_negative=True, unit="m")
-    foot_z = fig.number(arm, "boom_foot_z_m", positive=True, unit="m")
+    foot_x = fig.number(arm, "boom_foot_x_m", non_negative=True, hi=10.0, unit="m")
+    foot_z = fig.number(arm, "boom_foot_z_m", positive=True, hi=15.0, unit="m")
     arm.done()
     jf = f.child("joints")
     joints = {n: _joint(fig, jf, n) for n in JOINTS}
     jf.done()
     bucket = f.child("bucket")
-    heaped = fig.number(bucket, "heaped_m3", positive=True, unit="m^3")
-    width = fig.number(bucket, "width_m", positive=True, unit="m")
+    heaped = fig.number(bucket, "heaped_m3", positive=True, hi=100.0, unit="m^3")
+    width = fig.number(bucket, "width_m", positive=True, hi=10.0, unit="m")
     bucket.done()
     band = f.child("band")
-    r_min = fig.number(band, "r_min_m", positive=True, unit="m")
-    r_max = fig.number(band, "r_max_m", positive=True, unit="m")
-    r_o = fig.number(band, "r_o_m", positive=True, unit="m")
-    dig_depth = fig.number(band, "typical_dig_depth_m", non_negative=True, unit="m")
-    max_depth = fig.number(band, "max_dig_depth_m", positive=True, unit="m")
+    r_min = fig.number(band, "r_min_m", positive=True, hi=MAX_RADIUS_M, unit="m")
+    r_max = fig.number(band, "r_max_m", positive=True, hi=MAX_RADIUS_M, unit="m")
+    r_o = fig.number(band, "r_o_m", positive=True, hi=MAX_RADIUS_M, unit="m")
+    dig_depth = fig.number(band, "typical_dig_depth_m", non_negative=True, hi=50.0, unit="m")
+    max_depth = fig.number(band, "max_dig_depth_m", positive=True, hi=50.0, unit="m")
     band.done()
     uc = f.child("undercarriage")
-    track_len = fig.number(uc, "track_length_m", positive=True, unit="m")
-    gauge = fig.number(uc, "track_gauge_m", positive=True, unit="m")
-    shoe = fig.number(uc, "shoe_width_m", positive=True, unit="m")
-    turn_r = fig.number(uc, "min_turning_radius_soft_m", positive=True, unit="m")
-    tail = fig.number(uc, "tail_swing_radius_m", positive=True, unit="m")
+    track_len = fig.number(uc, "track_length_m", positive=True, hi=30.0, unit="m")
+    gauge = fig.number(uc, "track_gauge_m", positive=True, hi=20.0, unit="m")
+    shoe = fig.number(uc, "shoe_width_m", positive=True, hi=5.0, unit="m")
+    turn_r = fig.number(uc, "min_turning_radius_soft_m", positive=True, hi=100.0, unit="m")
+    tail = fig.number(uc, "tail_swing_radius_m", positive=True, hi=MAX_RADIUS_M, unit="m")
     uc.done()
     perf = f.child("performance")
-    travel = fig.number(perf, "travel_speed_m_s", positive=True, unit="m/s")
-    turn_rate = fig.number(perf, "turn_rate_deg_s", positive=True, unit="deg/s")
+    travel = fig.number(perf, "travel_speed_m_s", positive=True, hi=MAX_SPEED_M_S, unit="m/s")
+    turn_rate = fig.number(perf, "turn_rate_deg_s", positive=True, hi=MAX_RATE_DEG_S, unit="deg/s")
     perf.done()
-    lidar = fig.vector(f, "lidar_mount_m", 3, (1.0, 1.2, 3.2), unit="m")
+    lidar = fig.vector(f, "lidar_mount_m", 3, (1.0, 1.2, 3.2), unit="m", lo=-20.0, hi=20.0)
     f.done()
     model = MachineModel(
         name=name,
@@ -225,15 +243,42 @@ def machine_dirs(extra: Iterable[str | Path] = ()) -> list[Path]:
 
 
 def load_catalogue(extra_dirs: Iterable[str | Path] = ()) -> dict[str, MachineModel]:
-    """Every model by name; a later directory's model overrides an earlier one of the same name."""
+    """Every model by name; two files defining the same name are refused, naming both."""
     out: dict[str, MachineModel] = {}
+    seen: set[Path] = set()
     for d in machine_dirs(extra_dirs):
         if not d.is_dir():
-            raise MachineModelError("machine directory not found", file=d)
-        for path in sorted(d.glob("*.yaml")):
+            raise MachineModelError(
+                "machine directory not found", file=d, field="--machines", valid="a directory"
+            )
+        paths = sorted(d.glob("*.yaml"))
+        if len(paths) > MAX_FILES_PER_DIR:
+            raise MachineModelError(
+                f"holds {len(paths)} machine files",
+                file=d,
+                field="--machines",
+                valid=f"at most {MAX_FILES_PER_DIR}",
+            )
+        for path in paths:
+            if path.resolve() in seen:  # the same directory given twice
+                continue
+            seen.add(path.resolve())
             model = load_machine(path)
+            if model.name in out:
+                raise MachineModelError(
+                    f"machine '{model.name}' is already defined in {out[model.name].source_file}",
+                    file=path,
+                    field="name",
+                    line=_name_line(path),
+                    valid="a name no other machine file uses (rename one of the two)",
+                )
             out[model.name] = model
     return out
+
+
+def _name_line(path: Path) -> int | None:
+    data = read_yaml(path, MachineModelError)
+    return getattr(data, "key_lines", {}).get("name")
 
 
 def get_machine(
@@ -242,6 +287,7 @@ def get_machine(
     *,
     file: str | Path | None = None,
     field: str = "machine",
+    line: int | None = None,
 ) -> MachineModel:
     """Look a model up by name, with an error listing the known names."""
     catalogue = load_catalogue(extra_dirs)
@@ -252,6 +298,7 @@ def get_machine(
             f"unknown machine '{name}'{hint}",
             file=file,
             field=field,
+            line=line,
             valid=", ".join(sorted(catalogue)),
         )
     return catalogue[name]

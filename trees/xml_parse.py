@@ -101,12 +101,14 @@ def parse_xml(data: bytes | str, file: str) -> XmlElement:
 def read_xml(path: Path) -> XmlElement:
     """Read and parse a tree file (missing / unreadable files are a ``TreeFileError``)."""
     try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
+        if path.exists() and not path.is_dir() and not path.is_file():  # a FIFO, a device
+            raise TreeFileError("is not a regular file", file=path)
+        with open(path, "rb") as fh:  # at most one byte over the limit
+            data = fh.read(MAX_FILE_BYTES + 1)
+        if len(data) > MAX_FILE_BYTES:
             raise TreeFileError(
-                f"file is {size} bytes; tree files are limited to {MAX_FILE_BYTES} bytes", file=path
+                f"file is over {MAX_FILE_BYTES} bytes; tree files are limited to that", file=path
             )
-        data = path.read_bytes()
     except FileNotFoundError:
         raise TreeFileError("no such file", file=path) from None
     except IsADirectoryError:

@@ -15,6 +15,7 @@ from app.commands.common import print_json
 from app.observers.fleet import fleet_observers, simulate_observed
 from app.observers.options import add_observer_options
 from base.errors import InputError, SimulationError
+from executive.outputs import check_output_dir
 from fleet.dispatch import get_policy
 from fleet.full import DEFAULT_RESOLUTION_M, FullOptions
 from fleet.full_report import simulate_full
@@ -104,6 +105,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 
 def load(args: argparse.Namespace) -> Site:
+    check_output_dir(args.out or "out/fleet", "--out")
     site = load_site(args.site, machine_dirs=tuple(args.machines))
     if args.hours is not None and not 0 < args.hours <= 24 * 7:
         raise InputError(

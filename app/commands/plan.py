@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import sys
 from collections.abc import Sequence
@@ -15,6 +16,7 @@ from app.commands.common import add_machine_options
 from base.plan import Plan
 from executive.compiler import export_tree_xml
 from executive.kinds import load_task
+from executive.outputs import IMAGE_SUFFIXES, OutputError, atomic_output, check_output_file
 from executive.planner import plan_task
 from executive.plotting import plot_plan
 from executive.team import Share, divide_plan, shares_by_subtask
@@ -53,20 +55,43 @@ def make_plan(task_path: str, machine: str | None, machine_dirs: list[str]) -> P
         machine_dirs,
         file=None if machine else task_path,
         field="--machine" if machine else "machine",
+        line=None if machine else task.field_lines.get("machine"),
     )
     return plan_task(task, model)
 
 
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Every output path is checked before planning, and no two name the same file."""
+    wanted = [
+        (args.output, "--output", None),
+        (args.plot, "--plot", IMAGE_SUFFIXES),
+        (args.tree_xml, "--tree-xml", (".xml",)),
+    ]
+    seen: dict[Path, str] = {}
+    for path, field, suffixes in wanted:
+        if path is None:
+            continue
+        p = check_output_file(path, field, suffixes=suffixes).resolve()
+        if p == Path(args.task).resolve():
+            raise OutputError("would overwrite the task file", file=path, field=field)
+        if p in seen:
+            raise OutputError(f"is also given to {seen[p]}", file=path, field=field)
+        seen[p] = field
+
+
 def run(args: argparse.Namespace) -> int:
+    _check_outputs(args)
     plan = make_plan(args.task, args.machine, args.machines)
-    if args.output:
-        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.output).write_text(plan.to_json() + "\n", encoding="utf-8")
     shares = divide_plan(plan, [e.strip() for e in args.team.split(",")]) if args.team else ()
-    if args.plot:
-        plot_plan(plan, args.plot, shares=shares_by_subtask(shares) if shares else None)
-    if args.tree_xml:
-        export_tree_xml(plan, args.tree_xml)
+    with contextlib.ExitStack() as stack:  # every output renamed into place only if all succeed
+        if args.output:
+            tmp = stack.enter_context(atomic_output(args.output))
+            tmp.write_text(plan.to_json() + "\n", encoding="utf-8")
+        if args.plot:
+            by_subtask = shares_by_subtask(shares) if shares else None
+            plot_plan(plan, stack.enter_context(atomic_output(args.plot)), shares=by_subtask)
+        if args.tree_xml:
+            export_tree_xml(plan, stack.enter_context(atomic_output(args.tree_xml)))
     if args.json:
         sys.stdout.write(plan.to_json() + "\n")
     else:

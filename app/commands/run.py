@@ -8,7 +8,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from app.commands.common import add_backend_option, add_machine_options
+from app.commands.common import (
+    SEED_MAX,
+    add_backend_option,
+    add_machine_options,
+    bounded_float,
+    bounded_int,
+)
 from app.commands.trees import add_nodes_model_option
 from app.observers.options import (
     add_groot_options,
@@ -31,23 +37,28 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_machine_options(p)
     p.add_argument("--tree", metavar="FILE.xml", help="run an authored BehaviorTree.CPP v4 tree")
     add_nodes_model_option(p)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=bounded_int(0, SEED_MAX), default=0)
     p.add_argument("--out", metavar="DIR", help="run directory (default out/run-<task>)")
     p.add_argument("--resume", metavar="DIR", help="continue the killed run in DIR")
     p.add_argument("--json", action="store_true", help="print one summary JSON object")
     p.add_argument("--realtime", action="store_true", help="pace ticks to the wall clock")
     p.add_argument(
         "--resolution",
-        type=float,
+        type=bounded_float(0.02, 2.0, unit="m"),
         default=0.1,
         metavar="M",
         help="terrain resolution of the simulated site [m]",
     )
     add_backend_option(p)
-    p.add_argument("--max-sim-s", type=float, default=4 * 3600.0, metavar="S")
+    p.add_argument(
+        "--max-sim-s",
+        type=bounded_float(0.0, 30 * 86400.0, unit="s", lo_open=True),
+        default=4 * 3600.0,
+        metavar="S",
+    )
     p.add_argument(
         "--hard-layer",
-        type=float,
+        type=bounded_float(0.0, 50.0, unit="m", lo_open=True),
         default=None,
         metavar="DEPTH_M",
         help="rock this deep under the design surface (fault tests)",

@@ -8,6 +8,12 @@ from pathlib import Path
 from typing import Any
 
 from base.errors import TreeFileError, TreeFileErrors
+from executive.outputs import (
+    IMAGE_SUFFIXES,
+    atomic_output,
+    check_output_file,
+    write_text_atomic,
+)
 from trees.display import ascii_tree, dot_tree, render_png
 from trees.palette import with_palettes
 from trees.registry import REGISTRY, nodes_model_xml
@@ -110,6 +116,10 @@ def run_validate(args: argparse.Namespace) -> int:
 
 
 def run_show(args: argparse.Namespace) -> int:
+    if args.dot:
+        check_output_file(args.dot, "--dot")
+    if args.png:
+        check_output_file(args.png, "--png", suffixes=IMAGE_SUFFIXES)
     loaded = load_tree(
         args.file,
         _registry(args),
@@ -121,20 +131,21 @@ def run_show(args: argparse.Namespace) -> int:
         print(f"digsite: warning: {warning}", file=sys.stderr)
     sys.stdout.write(ascii_tree(loaded.root))
     if args.dot:
-        Path(args.dot).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.dot).write_text(dot_tree(loaded.root, title=loaded.tree_id), encoding="utf-8")
+        write_text_atomic(args.dot, dot_tree(loaded.root, title=loaded.tree_id))
         print(f"wrote {args.dot}")
     if args.png:
-        render_png(loaded.root, args.png, title=f"{Path(args.file).name}: {loaded.tree_id}")
+        with atomic_output(args.png) as tmp:
+            render_png(loaded.root, tmp, title=f"{Path(args.file).name}: {loaded.tree_id}")
         print(f"wrote {args.png}")
     return 0
 
 
 def run_nodes_model(args: argparse.Namespace) -> int:
+    if args.output:
+        check_output_file(args.output, "--output")
     text = nodes_model_xml(REGISTRY)
     if args.output:
-        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.output).write_text(text, encoding="utf-8")
+        write_text_atomic(args.output, text)
         controls = len(REGISTRY.control_specs())
         print(f"wrote {args.output} ({len(REGISTRY)} leaves, {controls} plugin controls)")
     else:

@@ -134,8 +134,15 @@ class PausableLoader:
 class FleetRun:
     """One shift under observation: the site, its coordinator and the pausable loaders."""
 
-    def __init__(self, site: Any, coordinator: Any, loaders: dict[str, PausableLoader]) -> None:
+    def __init__(
+        self,
+        site: Any,
+        coordinator: Any,
+        loaders: dict[str, PausableLoader],
+        out_dir: Path | None = None,
+    ) -> None:
         self.site = site
+        self.out_dir = out_dir  # where state kept with the run goes (MAVLink streams), if any
         self.coordinator = coordinator
         self.loaders = loaders
         self.spotted_hooks: list[Callable[[str, TruckBed | None], None]] = []
@@ -181,7 +188,7 @@ def simulate_observed(
             mode=mode,
             dispatch_cycle_s=getattr(travel, "step_length_s", 0.0),
         )
-        run = FleetRun(site, coord, loaders)
+        run = FleetRun(site, coord, loaders, out)
         coord.on_spotted = run.on_spotted
         try:
             coord.start(0.0)
@@ -323,7 +330,7 @@ class FleetTelemetry:
     def on_start(self, run: FleetRun) -> None:
         self._run = run
         names = [e.id for e in run.site.excavators] + [t.id for t in run.site.trucks]
-        self.bridge = self.options.open_bridge(names, self._command)
+        self.bridge = self.options.open_bridge(names, self._command, run_dir=run.out_dir)
         self.on_tick(run, run.now_s)
 
     def on_tick(self, run: FleetRun, t_s: float) -> None:

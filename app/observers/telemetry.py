@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from app.mavlink import MavlinkBridge, VehicleMode, VehicleTelemetry, vehicle_ids
@@ -26,6 +27,9 @@ log = logging.getLogger("digsite.mavlink")
 DEFAULT_ORIGIN = (47.3769, 8.5417, 410.0)
 
 
+STREAM_STATE_FILE = "mavlink-streams.json"
+
+
 @dataclass(frozen=True)
 class MavlinkOptions:
     url: str
@@ -33,9 +37,12 @@ class MavlinkOptions:
     gcs_system_id: int = 255
     signing_key: bytes | None = None
 
-    def open_bridge(self, names: list[str], on_command: Any) -> Any:
-        """A ``app.mavlink.MavlinkBridge`` with a MAVLink system per vehicle name."""
-
+    def open_bridge(
+        self, names: list[str], on_command: Any, *, run_dir: str | Path | None = None
+    ) -> Any:
+        """A ``app.mavlink.MavlinkBridge`` with a MAVLink system per vehicle name; its signed
+        streams' last timestamps are kept in ``run_dir`` (refusing replays after a resume)."""
+        state = Path(run_dir) / STREAM_STATE_FILE if run_dir is not None else None
         return MavlinkBridge(
             self.url,
             vehicles=vehicle_ids(names),
@@ -43,6 +50,7 @@ class MavlinkOptions:
             gcs_system_id=self.gcs_system_id,
             signing_key=self.signing_key,
             on_command=on_command,
+            stream_state=state,
         )
 
 
@@ -60,7 +68,7 @@ class MavlinkObserver:
     def on_start(self, session: Any) -> None:
         self._session = session
         names = [session.context.id, *(POOL if session.shuttle is not None else ())]
-        self.bridge = self.options.open_bridge(names, self._command)
+        self.bridge = self.options.open_bridge(names, self._command, run_dir=session.out)
         self.on_tick(session, float(session.world.time_s))
 
     def on_tick(self, session: Any, t_s: float) -> None:

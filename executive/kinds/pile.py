@@ -81,7 +81,7 @@ def read_large_pile(f: Fields) -> KindFields:
 
 def _read_forward(f: Fields, *, columns_allowed: bool) -> KindFields:
     zone, top, goal = read_area_zone(f)
-    layer = f.number("layer_thickness_m", None, positive=True, unit="m")
+    layer = f.number("layer_thickness_m", None, positive=True, hi=10.0, unit="m")
     sectors = f.integer("sectors_per_route_point", None, lo=1, hi=36)
     columns = f.integer("columns", None, lo=1, hi=100)
     if columns is not None and not columns_allowed:

@@ -7,9 +7,12 @@ import math
 
 from hypothesis import strategies as st
 
+from base.errors import PlanningError
 from base.tasks import DumpMode, DumpSpec, EndCondition, Task, Zone
 from skills.catalogue import MachineModel, load_catalogue
 from skills.kinematics import reach_interval
+from skills.machine import BasePose
+from skills.mrsp import dump_target
 
 _BASE = load_catalogue()
 
@@ -58,7 +61,16 @@ def _zone(draw: st.DrawFn, length: float, width: float) -> Zone:
     return Zone(x, y, heading, length, width)
 
 
-FIXED = DumpSpec(DumpMode.FIXED, point_base_m=(0.5, 6.0, 1.5))
+def fixed_dump(model: MachineModel) -> DumpSpec:
+    """A fixed dump point beside the machine that its arm reaches (the planner checks that)."""
+    for radius in (6.0, 0.5 * (model.r_min_m + model.r_max_m), model.r_min_m):
+        spec = DumpSpec(DumpMode.FIXED, point_base_m=(0.5, radius, 1.5))
+        try:
+            dump_target(spec, BasePose(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), model)
+        except PlanningError:
+            continue
+        return spec
+    raise AssertionError(f"no reachable fixed dump point for {model.name}")
 
 
 @st.composite
@@ -75,7 +87,7 @@ def trench_tasks(draw: st.DrawFn, model: MachineModel) -> Task:
         _zone(draw, length, width),
         -depth,
         0.0,
-        FIXED,
+        fixed_dump(model),
         EndCondition(),
     )
 
@@ -97,7 +109,7 @@ def pile_tasks(draw: st.DrawFn, model: MachineModel, *, large: bool) -> Task:
         _zone(draw, length, width),
         0.0,
         height,
-        FIXED,
+        fixed_dump(model),
         EndCondition(),
         layer_thickness_m=layer,
         sectors_per_route_point=sectors,

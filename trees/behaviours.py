@@ -34,7 +34,6 @@ AT_ROUTE_POINT_RAD = math.radians(5.0)
 # Regions this small that the LiDAR sees no point of are thin slivers of the plan, not work.
 SLIVER_AREA_M2 = 0.5
 DUMP_VIEW_RADIUS_M = 4.0
-MIN_COVERAGE = 0.5  # of a region's cells known before its end condition can hold
 
 PENETRATION_STEP = 0.6
 MIN_PENETRATION_SCALE = 0.2
@@ -184,7 +183,7 @@ class SubtaskDone(ContextLeaf):
         if points is None:
             return self.fail("no point cloud to check the end condition on")
         try:
-            st = mrsp.region_state(points, sub.region)
+            check = mrsp.check_end_condition(points, sub.region, sub.end, sub.target_height_m)
         except DigsiteError as exc:
             if sub.region.area_m2 < SLIVER_AREA_M2:
                 self.ctx.records.notes.append(
@@ -193,16 +192,10 @@ class SubtaskDone(ContextLeaf):
                 self.ctx.subtask_finished(sid)
                 return SUCCESS
             return self.fail(f"{sid}: {exc}")
-        if st.coverage < MIN_COVERAGE:
-            return self.fail(f"{sid}: only {st.coverage:.0%} of the region is known")
-        if sub.end.holds(st.highest_m, st.average_m, sub.target_height_m):
+        if check.done:
             self.ctx.subtask_finished(sid)
             return SUCCESS
-        return self.fail(
-            f"{sid}: end condition {sub.end.mode.value} not yet met "
-            f"(highest {st.highest_m:.2f} m, average {st.average_m:.2f} m, "
-            f"goal {sub.target_height_m:.2f} m)"
-        )
+        return self.fail(f"{sid}: {check.why_not}")
 
 
 class FindAttackPoint(ContextLeaf):

@@ -26,12 +26,12 @@ from skills.mrsp import (
     MAX_CUT_DEPTH_BUCKETS,
     attack_point,
     base_to_level,
+    check_end_condition,
     dig_parameters,
     drop_offset_m,
     dump_target,
     level_to_base,
     map_to_level,
-    mrsp_cycle_done,
     region_state,
 )
 
@@ -120,8 +120,11 @@ def test_coverage_says_how_much_of_the_region_the_scan_saw() -> None:
     flat = edge.copy()
     flat[:, 2] = -0.05
     assert region_state(flat, sector()).coverage < 0.2
-    assert not mrsp_cycle_done(flat, sector(), EndCondition(EndMode.LOOSE), 0.0)
-    assert mrsp_cycle_done(flat, sector(), EndCondition(EndMode.LOOSE), 0.0, min_coverage=0.0)
+    blind = check_end_condition(flat, sector(), EndCondition(EndMode.LOOSE), 0.0)
+    assert not blind.done
+    assert blind.why_not.startswith("only ") and "of the region is known" in blind.why_not
+    loose = check_end_condition(flat, sector(), EndCondition(EndMode.LOOSE), 0.0, min_coverage=0.0)
+    assert loose.done and loose.why_not == ""
 
 
 def test_region_state_is_robust_to_one_outlier_return() -> None:
@@ -307,8 +310,11 @@ def test_end_condition_table(
     avg: float, bump: float, rigid: bool, regular: bool, loose: bool
 ) -> None:
     pts = flat_with_bump(avg, bump)
-    got = {mode: mrsp_cycle_done(pts, sector(), EndCondition(mode, 0.1), 0.0) for mode in EndMode}
+    checks = {m: check_end_condition(pts, sector(), EndCondition(m, 0.1), 0.0) for m in EndMode}
+    got = {mode: c.done for mode, c in checks.items()}
     assert got == {EndMode.RIGID: rigid, EndMode.REGULAR: regular, EndMode.LOOSE: loose}
+    for mode, c in checks.items():  # a miss says which condition and what it saw
+        assert c.done or c.why_not.startswith(f"end condition {mode.value} not yet met")
 
 
 # -- dump targets (paper 4.1.3) -------------------------------------------------------------------

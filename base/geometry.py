@@ -5,11 +5,13 @@ Poses follow REP-103: x forward, y left, heading counter-clockwise from the map 
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
@@ -66,54 +68,56 @@ class Pose2D:
 
 
 def polygon_area(poly: ArrayLike) -> float:
-    """Signed area (positive counter-clockwise) of a polygon given as (N, 2)."""
+    """Area (m^2, unsigned) of a polygon given as (N, 2); 0 for fewer than 3 corners."""
     p = np.asarray(poly, dtype=float)
     if len(p) < 3:
         return 0.0
-    x, y = p[:, 0], p[:, 1]
-    cross = float(np.dot(x[:-1], y[1:]) - np.dot(y[:-1], x[1:]))
-    return 0.5 * (cross + float(x[-1] * y[0] - y[-1] * x[0]))
+    return float(shapely.area(shapely.polygons(p[:, :2])))
 
 
-def points_in_polygon(points: ArrayLike, poly: ArrayLike) -> NDArray[np.bool_]:
-    """Even-odd rule point-in-polygon test, vectorised over points (N, 2+)."""
+def points_in_polygon(
+    points: ArrayLike, poly: ArrayLike, tol_m: float | None = None
+) -> NDArray[np.bool_]:
+    """Which points (..., 2+) lie in the polygon (N, 2), vectorised (``shapely.contains_xy``).
+
+    With ``tol_m`` None, the interior only; with a distance, inside-or-on the polygon grown by
+    ``tol_m`` (shrunk for a negative one) with mitred corners: for a convex polygon, points up
+    to ``tol_m`` outside every edge's line.
+    """
     pts = np.asarray(points, dtype=float)
-    p = np.asarray(poly, dtype=float)
+    if np.asarray(poly).shape[0] < 3:
+        return np.zeros(pts.shape[:-1], dtype=bool)
+    shape = _prepared(_key(poly), tol_m)
     x, y = pts[..., 0], pts[..., 1]
-    inside = np.zeros(x.shape, dtype=bool)
-    if len(p) < 3:
-        return inside
-    x1, y1 = p[:, 0], p[:, 1]
-    x2, y2 = np.roll(x1, -1), np.roll(y1, -1)
-    for ax, ay, bx, by in zip(x1, y1, x2, y2, strict=True):
-        crosses = (ay > y) != (by > y)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xint = ax + (y - ay) * (bx - ax) / (by - ay)
-        inside ^= crosses & (x < xint)
-    return inside
+    if tol_m is None:
+        return np.asarray(shapely.contains_xy(shape, x, y), dtype=bool)
+    return np.asarray(shapely.intersects_xy(shape, x, y), dtype=bool)
 
 
-def points_in_convex(points: ArrayLike, poly: ArrayLike, tol: float = 1e-9) -> NDArray[np.bool_]:
-    """Inside-or-on test for a convex counter-clockwise polygon (faster than even-odd).
+def _key(poly: ArrayLike) -> tuple[tuple[float, float], ...]:
+    if isinstance(poly, tuple):
+        return poly
+    return tuple(map(tuple, np.asarray(poly, dtype=float)[:, :2].tolist()))
 
-    ``tol`` is a distance in metres: points up to ``tol`` outside an edge count as inside (a
-    negative ``tol`` demands that far inside)."""
-    pts = np.asarray(points, dtype=float)
-    p = np.asarray(poly, dtype=float)
-    ok = np.ones(pts.shape[:-1], dtype=bool)
-    for (ax, ay), (bx, by) in zip(p, np.roll(p, -1, axis=0), strict=True):
-        length = math.hypot(bx - ax, by - ay)
-        if length == 0.0:
-            continue
-        ok &= (bx - ax) * (pts[..., 1] - ay) - (by - ay) * (pts[..., 0] - ax) >= -tol * length
-    return ok
+
+@functools.lru_cache(maxsize=512)
+def _prepared(poly: tuple[tuple[float, float], ...], tol_m: float | None) -> shapely.Geometry:
+    """The polygon (grown by ``tol_m``), prepared for many point queries."""
+    shape = shapely.Polygon(poly)
+    if tol_m:
+        shape = shapely.buffer(shape, tol_m, join_style="mitre", mitre_limit=1e6)
+    shapely.prepare(shape)
+    return shape
 
 
 def clip_polygon(subject: ArrayLike, clip: ArrayLike) -> FloatArray:
     """Sutherland-Hodgman: ``subject`` (any simple polygon) clipped by convex CCW ``clip``.
 
     Vectorised per clip edge: each vertex emits the edge crossing from its predecessor (if the
-    two lie on different sides) and then itself (if inside), in order.
+    two lie on different sides) and then itself (if inside), in order. Not ``shapely``'s
+    intersection: that drops the repeated corners this emits (an annulus sector from r = 0
+    clipped to a band gives its apex three times), and ``LocalRegion.centroid_map`` is the mean
+    of these corners, so every region's bearing, and with it every dig, would change.
     """
     out = np.asarray(subject, dtype=float).reshape(-1, 2)
     corners = np.asarray(clip, dtype=float).tolist()

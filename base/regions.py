@@ -24,7 +24,7 @@ from base.geometry import (
     annulus_sector,
     as_points,
     clip_polygon,
-    points_in_convex,
+    points_in_polygon,
     polygon_area,
     rectangle,
     wrap_angles,
@@ -128,7 +128,7 @@ class LocalRegion:
             along, across = c * x + s * y, -s * x + c * y
             ok = (along >= self.r_min_m - tol_m) & (along <= self.r_max_m + tol_m)
             ok &= np.abs(across) <= self.beta / 2.0 + tol_m
-        return ok & points_in_convex(pts[..., :2], self.clip_map, tol=tol_m)
+        return ok & points_in_polygon(pts[..., :2], self.clip_map, tol_m=tol_m)
 
     def seen_from(self, base: Pose2D) -> LocalParams:
         """Local parameters of this (map-fixed) region from the current base pose."""

@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from base.errors import SimulationError
 from base.geometry import Pose2D, points_in_polygon, wrap_angles
+from base.grid import GridGeometry
 from sim import soil_ops
 
 if TYPE_CHECKING:
@@ -66,8 +67,7 @@ class Terrain:
         for name, arr in (("ground", self.ground), ("hard_z", self.hard_z)):
             if arr is not None and arr.shape != h.shape:
                 raise SimulationError(f"terrain {name} has shape {arr.shape}, heights {h.shape}")
-        self.origin_xy = (float(origin_xy[0]), float(origin_xy[1]))
-        self.resolution_m = float(resolution_m)
+        self.grid = GridGeometry(origin_xy, resolution_m, h.shape)
         self.version = 0
         self._listeners: list[Callable[[slice, slice], None]] = []
 
@@ -118,7 +118,7 @@ class Terrain:
         if side_slope_deg is None or side_slope_deg >= 90.0:
             add = np.where(mask, float(height_m), 0.0)
         else:
-            centres = self._centres_grid()
+            centres = self.grid.centres()
             dist = _distance_to_edges(centres[mask], poly)
             add = np.zeros_like(self.heights)
             add[mask] = np.minimum(float(height_m), math.tan(math.radians(side_slope_deg)) * dist)
@@ -143,58 +143,40 @@ class Terrain:
     # -- geometry -------------------------------------------------------------------------------
 
     @property
+    def origin_xy(self) -> tuple[float, float]:
+        return self.grid.origin_xy
+
+    @property
+    def resolution_m(self) -> float:
+        return self.grid.resolution_m
+
+    @property
     def shape(self) -> tuple[int, int]:
-        ny, nx = self.heights.shape
-        return ny, nx
+        return self.grid.shape
 
     @property
     def cell_area_m2(self) -> float:
-        return self.resolution_m * self.resolution_m
+        return self.grid.cell_area_m2
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
         """(x_min, y_min, x_max, y_max) of the grid's outer edges."""
-        ny, nx = self.heights.shape
-        x0, y0 = self.origin_xy
-        return x0, y0, x0 + nx * self.resolution_m, y0 + ny * self.resolution_m
+        return self.grid.bounds
 
     def contains_xy(self, x: float, y: float, margin_m: float = 0.0) -> bool:
         x0, y0, x1, y1 = self.bounds
         return x0 + margin_m <= x <= x1 - margin_m and y0 + margin_m <= y <= y1 - margin_m
 
     def contains(self, xy: ArrayLike) -> BoolArray:
-        p = np.asarray(xy, dtype=float)
-        x0, y0, x1, y1 = self.bounds
-        return (p[..., 0] >= x0) & (p[..., 0] <= x1) & (p[..., 1] >= y0) & (p[..., 1] <= y1)
+        return self.grid.contains(xy)
 
     def cell_centres(self) -> FloatArray:
         """All cell centres, (ny * nx, 2), in the row-major order of ``heights.ravel()``."""
-        return self._centres_grid().reshape(-1, 2)
-
-    def _centres_grid(self, iy: slice = slice(None), ix: slice = slice(None)) -> FloatArray:
-        cx, cy = self._axes(iy, ix)
-        gx, gy = np.meshgrid(cx, cy)
-        return np.stack([gx, gy], axis=-1)
-
-    def _axes(self, iy: slice, ix: slice) -> tuple[FloatArray, FloatArray]:
-        ny, nx = self.heights.shape
-        r = self.resolution_m
-        xs = range(nx)[ix]
-        ys = range(ny)[iy]
-        cx = self.origin_xy[0] + (np.arange(xs.start, xs.stop) + 0.5) * r
-        cy = self.origin_xy[1] + (np.arange(ys.start, ys.stop) + 0.5) * r
-        return cx.astype(np.float64), cy.astype(np.float64)
+        return self.grid.centres().reshape(-1, 2)
 
     def window(self, x_min: float, y_min: float, x_max: float, y_max: float) -> tuple[slice, slice]:
         """Row and column slices of the cells whose centres lie in the box (may be empty)."""
-        ny, nx = self.heights.shape
-        r = self.resolution_m
-        x0, y0 = self.origin_xy
-        ix0 = max(0, math.ceil((x_min - x0) / r - 0.5))
-        ix1 = min(nx - 1, math.floor((x_max - x0) / r - 0.5))
-        iy0 = max(0, math.ceil((y_min - y0) / r - 0.5))
-        iy1 = min(ny - 1, math.floor((y_max - y0) / r - 0.5))
-        return slice(iy0, max(iy0, iy1 + 1)), slice(ix0, max(ix0, ix1 + 1))
+        return self.grid.window(x_min, y_min, x_max, y_max)
 
     # -- point queries --------------------------------------------------------------------------
 
@@ -260,7 +242,7 @@ class Terrain:
             float(poly[:, 0].max()),
             float(poly[:, 1].max()),
         )
-        centres = self._centres_grid(iy, ix)
+        centres = self.grid.centres(iy, ix)
         if centres.size:
             mask[iy, ix] = points_in_polygon(centres, poly)
         return mask
@@ -271,7 +253,7 @@ class Terrain:
         """Cells whose centre satisfies ``fn(points (N, 2)) -> (N,) bool`` (only in ``bbox``)."""
         mask = np.zeros(self.heights.shape, dtype=bool)
         iy, ix = self.window(*bbox) if bbox is not None else (slice(None), slice(None))
-        centres = self._centres_grid(iy, ix)
+        centres = self.grid.centres(iy, ix)
         if centres.size:
             sub = np.asarray(fn(centres.reshape(-1, 2)), dtype=bool)
             mask[iy, ix] = sub.reshape(centres.shape[:2])
@@ -373,7 +355,7 @@ class Terrain:
         win = self.heights[iy, ix]
         if win.size == 0 or float(win.max()) <= min(p0[2], p1[2]):
             return 0.0
-        cx, cy = self._axes(iy, ix)
+        cx, cy = self.grid.axes(iy, ix)
         hard = None if self.hard_z is None else self.hard_z[iy, ix]
         self._changing(iy, ix)
         removed = soil_ops.strip_cut(

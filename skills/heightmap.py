@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from base.errors import PlanningError
 from base.geometry import FloatArray, Pose2D
+from base.grid import GridGeometry
 from base.regions import LocalRegion
 from skills.machine import PointCloud
 
@@ -57,9 +58,7 @@ class LocalHeightmap:
     """Heights (map z) on a grid in ``frame``; ``heights_m[iv, iu]`` is cell (iu, iv)."""
 
     frame: Pose2D
-    u0_m: float  # frame coordinates of the outer corner of cell (0, 0)
-    v0_m: float
-    resolution_m: float
+    grid: GridGeometry  # in the frame's (u, v) axes
     heights_m: FloatArray  # (nv, nu); NaN only where filling could not reach
     counts: NDArray[np.int64]  # points per cell (0 = filled, not observed)
     n_points: int  # finite points binned into the grid
@@ -91,44 +90,41 @@ class LocalHeightmap:
             )
         frame = frame or IDENTITY
         pts, dropped = finite_points(points_map)
-        u_min, v_min, u_max, v_max = _bounds(region_or_bounds, frame, margin_m)
-        nu = max(1, math.ceil((u_max - u_min) / resolution_m - 1e-9))
-        nv = max(1, math.ceil((v_max - v_min) / resolution_m - 1e-9))
+        grid = _grid(_bounds(region_or_bounds, frame, margin_m), resolution_m)
         local = frame.to_local(pts[:, :2]) if len(pts) else np.zeros((0, 2))
-        iu = np.floor((local[:, 0] - u_min) / resolution_m).astype(np.int64)
-        iv = np.floor((local[:, 1] - v_min) / resolution_m).astype(np.int64)
-        inside = (iu >= 0) & (iu < nu) & (iv >= 0) & (iv < nv)
-        flat = iv[inside] * nu + iu[inside]
-        heights, counts = _reduce(flat, pts[inside, 2], nu * nv, reduce)
-        heights = heights.reshape(nv, nu)
+        iv, iu = grid.cell_of(local)
+        inside = grid.in_grid(iv, iu)
+        nv, nu = grid.shape
+        heights, counts = _reduce(iv[inside] * nu + iu[inside], pts[inside, 2], nu * nv, reduce)
         passes = None if fill_radius_m is None else math.floor(fill_radius_m / resolution_m)
-        if fill == "repose":
-            heights = fill_holes_repose(
-                heights, resolution_m, math.tan(math.radians(repose_deg)), passes
-            )
-        elif fill != "none":
-            heights = fill_holes(heights, fill, passes)
+        tan_repose = math.tan(math.radians(repose_deg))
+        heights = _filled(heights.reshape(nv, nu), fill, resolution_m, tan_repose, passes)
         return LocalHeightmap(
-            frame,
-            u_min,
-            v_min,
-            resolution_m,
-            heights,
-            counts.reshape(nv, nu),
-            int(inside.sum()),
-            dropped,
+            frame, grid, heights, counts.reshape(nv, nu), int(inside.sum()), dropped
         )
 
     # -- geometry of the grid ---------------------------------------------------------------
 
     @property
+    def u0_m(self) -> float:
+        """Frame u of the outer corner of cell (0, 0)."""
+        return self.grid.origin_xy[0]
+
+    @property
+    def v0_m(self) -> float:
+        return self.grid.origin_xy[1]
+
+    @property
+    def resolution_m(self) -> float:
+        return self.grid.resolution_m
+
+    @property
     def shape(self) -> tuple[int, int]:
-        nv, nu = self.heights_m.shape
-        return nv, nu
+        return self.grid.shape
 
     @property
     def cell_area_m2(self) -> float:
-        return self.resolution_m * self.resolution_m
+        return self.grid.cell_area_m2
 
     @property
     def observed(self) -> NDArray[np.bool_]:
@@ -136,26 +132,22 @@ class LocalHeightmap:
 
     def centres_frame(self) -> tuple[FloatArray, FloatArray]:
         """Cell-centre coordinates (u, v) in the frame, each (nv, nu)."""
-        nv, nu = self.shape
-        u = self.u0_m + (np.arange(nu) + 0.5) * self.resolution_m
-        v = self.v0_m + (np.arange(nv) + 0.5) * self.resolution_m
+        u, v = self.grid.axes()
         uu, vv = np.meshgrid(u, v)
         return uu, vv
 
     def centres_map(self) -> FloatArray:
         """Cell centres in the map frame, (nv, nu, 2)."""
-        uu, vv = self.centres_frame()
-        return self.frame.to_map(np.stack([uu, vv], axis=-1))
+        return self.frame.to_map(self.grid.centres())
 
     def index_of(
         self, points_map: ArrayLike
     ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
         """Cell indices (iu, iv) of map points (N, 2+) and whether each falls in the grid."""
         local = self.frame.to_local(np.asarray(points_map, dtype=float)[..., :2])
-        iu = np.floor((local[..., 0] - self.u0_m) / self.resolution_m).astype(np.int64)
-        iv = np.floor((local[..., 1] - self.v0_m) / self.resolution_m).astype(np.int64)
+        iv, iu = self.grid.cell_of(local)
         nv, nu = self.shape
-        ok = (iu >= 0) & (iu < nu) & (iv >= 0) & (iv < nv)
+        ok = self.grid.in_grid(iv, iu)
         return np.clip(iu, 0, nu - 1), np.clip(iv, 0, nv - 1), ok
 
     # -- queries ------------------------------------------------------------------------------
@@ -204,6 +196,24 @@ def _bounds(region_or_bounds: LocalRegion | Bounds, frame: Pose2D, margin_m: flo
                 f"with max > min, got {region_or_bounds!r}"
             )
     return (b[0] - margin_m, b[1] - margin_m, b[2] + margin_m, b[3] + margin_m)
+
+
+def _grid(bounds: Bounds, resolution_m: float) -> GridGeometry:
+    """The grid of ``resolution_m`` cells from (u_min, v_min) that covers ``bounds``."""
+    u_min, v_min, u_max, v_max = bounds
+    nu = max(1, math.ceil((u_max - u_min) / resolution_m - 1e-9))
+    nv = max(1, math.ceil((v_max - v_min) / resolution_m - 1e-9))
+    return GridGeometry((u_min, v_min), resolution_m, (nv, nu))
+
+
+def _filled(
+    heights: FloatArray, fill: Fill, resolution_m: float, tan_repose: float, passes: int | None
+) -> FloatArray:
+    if fill == "repose":
+        return fill_holes_repose(heights, resolution_m, tan_repose, passes)
+    if fill != "none":
+        return fill_holes(heights, fill, passes)
+    return heights
 
 
 def _reduce(

@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 from base.errors import InputError, PlanningError
+from base.grid import GridGeometry
 
 BoolGrid = NDArray[np.bool_]
 FloatArray = NDArray[np.float64]
@@ -96,6 +97,7 @@ class OccupancyGrid:
     footprint: Footprint | None = None
     clearance_m: FloatArray = field(default=None, repr=False)  # type: ignore[arg-type]
     inflated: BoolGrid = field(default=None, repr=False)  # type: ignore[arg-type]
+    grid: GridGeometry = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         occ = np.ascontiguousarray(self.occupied, dtype=bool)
@@ -105,6 +107,7 @@ class OccupancyGrid:
             raise InputError("resolution must be positive", field="resolution_m", valid="> 0")
         object.__setattr__(self, "occupied", occ)
         object.__setattr__(self, "origin_xy", (float(self.origin_xy[0]), float(self.origin_xy[1])))
+        object.__setattr__(self, "grid", GridGeometry(self.origin_xy, self.resolution_m, occ.shape))
         if self.clearance_m is None:
             padded = np.pad(~occ, 1, constant_values=False)
             dist = ndimage.distance_transform_edt(padded)[1:-1, 1:-1] * self.resolution_m
@@ -188,38 +191,28 @@ class OccupancyGrid:
 
     @property
     def shape(self) -> tuple[int, int]:
-        ny, nx = self.occupied.shape
-        return int(ny), int(nx)
+        return self.grid.shape
 
     @property
     def size_m(self) -> tuple[float, float]:
-        ny, nx = self.shape
-        return nx * self.resolution_m, ny * self.resolution_m
+        return self.grid.size_m
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
         """(x_min, y_min, x_max, y_max) in the map frame."""
-        sx, sy = self.size_m
-        return self.origin_xy[0], self.origin_xy[1], self.origin_xy[0] + sx, self.origin_xy[1] + sy
+        return self.grid.bounds
 
     def world_to_cell(self, xy: ArrayLike) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
         """(ix, iy) of the cells holding map points ``xy`` (..., 2); may be out of range."""
-        p = np.asarray(xy, dtype=float)
-        ix = np.floor((p[..., 0] - self.origin_xy[0]) / self.resolution_m).astype(np.intp)
-        iy = np.floor((p[..., 1] - self.origin_xy[1]) / self.resolution_m).astype(np.intp)
-        return ix, iy
+        iy, ix = self.grid.cell_of(xy)
+        return ix.astype(np.intp, copy=False), iy.astype(np.intp, copy=False)
 
     def cell_centres(self) -> FloatArray:
         """Map (x, y) of every cell centre, (ny, nx, 2)."""
-        ny, nx = self.shape
-        xs = self.origin_xy[0] + (np.arange(nx) + 0.5) * self.resolution_m
-        ys = self.origin_xy[1] + (np.arange(ny) + 0.5) * self.resolution_m
-        gx, gy = np.meshgrid(xs, ys)
-        return np.stack([gx, gy], axis=-1)
+        return self.grid.centres()
 
     def in_bounds(self, ix: NDArray[np.intp], iy: NDArray[np.intp]) -> NDArray[np.bool_]:
-        ny, nx = self.shape
-        return (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+        return self.grid.in_grid(iy, ix)
 
     def _lookup(self, grid: BoolGrid, xy: ArrayLike) -> NDArray[np.bool_]:
         ix, iy = self.world_to_cell(xy)
@@ -323,9 +316,9 @@ def occupancy_from_points(
         raise PlanningError(_empty_message(dropped))
     sx, sy = (float(size_m), float(size_m)) if np.isscalar(size_m) else map(float, size_m)  # type: ignore[arg-type]
     nx, ny = max(1, math.ceil(sx / resolution_m)), max(1, math.ceil(sy / resolution_m))
-    ix = np.floor((pts[:, 0] - origin_xy[0]) / resolution_m).astype(np.intp)
-    iy = np.floor((pts[:, 1] - origin_xy[1]) / resolution_m).astype(np.intp)
-    inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+    cells = GridGeometry(origin_xy, resolution_m, (ny, nx))
+    iy, ix = cells.cell_of(pts)
+    inside = cells.in_grid(iy, ix)
     if not inside.any():
         raise PlanningError(
             f"none of the {pts.shape[0]} finite cloud points lies inside the "

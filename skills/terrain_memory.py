@@ -25,7 +25,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from base.geometry import points_in_convex
+from base.geometry import points_in_polygon
+from base.grid import GridGeometry
 
 FloatArray = NDArray[np.float64]
 # LiDAR noise a carved cell may read above its carve
@@ -39,25 +40,29 @@ class TerrainMemory:
         poly = np.asarray(polygon_map, dtype=float)
         lo = poly.min(axis=0) - margin_m
         hi = poly.max(axis=0) + margin_m
-        self.res = float(resolution_m)
-        self.origin = lo
-        self.shape = (math.ceil((hi[1] - lo[1]) / self.res), math.ceil((hi[0] - lo[0]) / self.res))
-        self.heights = np.full(self.shape, np.nan)
-        self.carved = np.full(self.shape, np.inf)  # lowest height the bucket cut each cell to
-        ys = lo[1] + (np.arange(self.shape[0]) + 0.5) * self.res
-        xs = lo[0] + (np.arange(self.shape[1]) + 0.5) * self.res
-        gx, gy = np.meshgrid(xs, ys)
-        self.centres = np.stack([gx, gy], axis=-1)
-        self.inside = points_in_convex(
-            self.centres.reshape(-1, 2), _ccw(poly), tol=margin_m
-        ).reshape(self.shape)
+        res = float(resolution_m)
+        shape = (math.ceil((hi[1] - lo[1]) / res), math.ceil((hi[0] - lo[0]) / res))
+        self.grid = GridGeometry((lo[0], lo[1]), res, shape)
+        self.heights = np.full(shape, np.nan)
+        self.carved = np.full(shape, np.inf)  # lowest height the bucket cut each cell to
+        self.centres = self.grid.centres()
+        self.inside = points_in_polygon(self.centres.reshape(-1, 2), poly, tol_m=margin_m).reshape(
+            shape
+        )
+
+    @property
+    def res(self) -> float:
+        return self.grid.resolution_m
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.grid.shape
 
     def _cells(
         self, xy: FloatArray
     ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
-        ix = np.floor((xy[:, 0] - self.origin[0]) / self.res).astype(np.int64)
-        iy = np.floor((xy[:, 1] - self.origin[1]) / self.res).astype(np.int64)
-        ok = (ix >= 0) & (iy >= 0) & (ix < self.shape[1]) & (iy < self.shape[0])
+        iy, ix = self.grid.cell_of(xy)
+        ok = self.grid.in_grid(iy, ix)
         ok[ok] &= self.inside[iy[ok], ix[ok]]
         return iy, ix, ok
 
@@ -132,10 +137,11 @@ class TerrainMemory:
             return None
         lo = np.minimum(a[:2], b[:2]) - half_w
         hi = np.maximum(a[:2], b[:2]) + half_w
-        i0 = max(0, int((lo[1] - self.origin[1]) / self.res))
-        i1 = min(self.shape[0], int((hi[1] - self.origin[1]) / self.res) + 1)
-        j0 = max(0, int((lo[0] - self.origin[0]) / self.res))
-        j1 = min(self.shape[1], int((hi[0] - self.origin[0]) / self.res) + 1)
+        (x0, y0), res = self.grid.origin_xy, self.res
+        i0 = max(0, int((lo[1] - y0) / res))
+        i1 = min(self.shape[0], int((hi[1] - y0) / res) + 1)
+        j0 = max(0, int((lo[0] - x0) / res))
+        j1 = min(self.shape[1], int((hi[0] - x0) / res) + 1)
         if i0 >= i1 or j0 >= j1:
             return None
         sl = (slice(i0, i1), slice(j0, j1))
@@ -155,12 +161,6 @@ class TerrainMemory:
     def known_fraction(self) -> float:
         inside = self.inside.sum()
         return float((np.isfinite(self.heights) & self.inside).sum() / inside) if inside else 0.0
-
-
-def _ccw(poly: FloatArray) -> FloatArray:
-    x, y = poly[:, 0], poly[:, 1]
-    area = 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
-    return poly if area >= 0 else poly[::-1]
 
 
 def _densify(path: FloatArray, step_m: float) -> FloatArray:

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from base.geometry import points_in_convex
+from base.geometry import points_in_polygon
 from base.plan import Plan, RouteKind, SegmentKind
 from executive.kinds import load_task
 from executive.planner import plan_task
@@ -65,7 +65,7 @@ def check_common(plan: Plan, task, model, seed=0):
         assert r.r_min_m >= model.r_min_m - TOL and r.r_max_m <= model.r_max_m + TOL
         assert r.r_min_m < r.r_max_m
         # never beyond the zone (the convention is stricter than "by more than r_o")
-        assert points_in_convex(np.asarray(r.polygon_map), zone, tol=1e-6).all()
+        assert points_in_polygon(np.asarray(r.polygon_map), zone, tol_m=1e-6).all()
     # the nominal base path is continuous and its arcs respect the soft-ground turning radius
     for prev, rp in itertools.pairwise(plan.route_points):
         segs = rp.move.path

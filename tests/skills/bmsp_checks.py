@@ -12,7 +12,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
-from base.geometry import points_in_convex
+from base.geometry import points_in_polygon
 from skills.occupancy import OccupancyGrid
 
 
@@ -50,7 +50,7 @@ def colliding_poses(poses: np.ndarray, grid: OccupancyGrid) -> np.ndarray:
         if tree is None:
             continue
         near = tree.query_ball_point(p[:2], reach)
-        if near and points_in_convex(centres[near], corners, tol=0.0).any():
+        if near and points_in_polygon(centres[near], corners, tol_m=0.0).any():
             bad.append(i)
     return np.asarray(bad, dtype=int)
 

@@ -13,7 +13,7 @@ import json
 import os
 import sqlite3
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -214,7 +214,3 @@ class _Tx:
     def __exit__(self, exc_type: object, *_: object) -> None:
         if self.outer:
             self.db.execute("ROLLBACK" if exc_type else "COMMIT")
-
-
-def iter_rows(journal: Journal, sql: str) -> Iterator[tuple[Any, ...]]:
-    yield from journal.db.execute(sql)

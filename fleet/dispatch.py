@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import contextlib
 import difflib
-import math
 import os
 import sys
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -301,8 +300,3 @@ def _balance(x: object, ix: list[int], y: object, iy: list[int]) -> object:
     lhs = cp.sum(x[ix]) if ix else 0.0  # type: ignore[index]
     rhs = cp.sum(y[iy]) if iy else 0.0  # type: ignore[index]
     return lhs == rhs if ix or iy else cp.Constant(0) == 0
-
-
-def trucks_needed(rates: HaulRates) -> float:
-    """Truck count the LP's flows would occupy (its fleet constraint's left side, in trucks)."""
-    return rates.trucks_used if math.isfinite(rates.trucks_used) else 0.0

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -226,7 +226,3 @@ class ScheduleLoader:
 
     def next_event_s(self) -> float:
         return self._pending.t_s if self._pending is not None else math.inf
-
-
-def with_payload(bed: TruckBed, payload_t: float) -> TruckBed:
-    return replace(bed, payload_t=payload_t)

@@ -9,7 +9,7 @@ from typing import Any
 
 from base.errors import DigsiteError, MachineModelError, SiteFileError
 from base.geometry import Pose2D
-from base.validation import Fields, parse_yaml, read_yaml
+from base.validation import Fields, read_yaml
 from executive.kinds import load_task
 from fleet.dispatch import POLICIES
 from fleet.distributions import (
@@ -47,10 +47,6 @@ MAX_SHIFT_H = 24.0 * 7
 
 def load(path: Path, machine_dirs: tuple[str, ...]) -> Site:
     return parse(read_yaml(path, SiteFileError), path, machine_dirs)
-
-
-def parse_text(text: str, path: Path, machine_dirs: tuple[str, ...]) -> Site:
-    return parse(parse_yaml(text, path, SiteFileError), path, machine_dirs)
 
 
 def parse(data: Any, path: Path, machine_dirs: tuple[str, ...]) -> Site:

@@ -199,11 +199,6 @@ class Terrain:
             + (h[iy + 1, ix] * (1 - wx) + h[iy + 1, ix + 1] * wx) * wy
         )
 
-    def cell_height(self, x: float, y: float) -> float:
-        """Height of the cell containing (x, y) (clamped to the grid)."""
-        iy, ix = self.cell_index(x, y)
-        return float(self.heights[iy, ix])
-
     def cell_height_or_nan(self, x: float, y: float) -> float:
         """Height of the cell containing (x, y), NaN off the grid (one call in the 100 Hz loop)."""
         r = self.resolution_m

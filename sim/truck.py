@@ -220,10 +220,6 @@ class SimTruck:
         iy = min(max(int((ly + self.spec.bed_width_m / 2) // r), 0), ny - 1)
         return iy, ix
 
-    def bed_heights_map(self) -> FloatArray:
-        """Map z of the bed surface, (ny, nx) in the bed frame (for pictures)."""
-        return self.floor_z_m + self.load
-
     # -- soil -----------------------------------------------------------------------------------
 
     def load_m3(self) -> float:

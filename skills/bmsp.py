@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from base.errors import InputError, PlanningError, RegistryError
+from base.errors import InputError, RegistryError
 from base.geometry import Pose2D, wrap_angle
 from base.registry import Registry
 from skills.catalogue import MachineModel
@@ -308,15 +308,3 @@ def max_curvature(poses: ArrayLike) -> float:
     if (~moving & (dh > 1e-6)).any():
         return math.inf  # a turn on the spot
     return float((dh[moving] / ds[moving]).max()) if moving.any() else 0.0
-
-
-def check_path(path: BasePath, grid: OccupancyGrid, turning_radius_m: float) -> None:
-    """Raise ``PlanningError`` if a path leaves free space or turns tighter than the radius."""
-    if not grid.footprint_free(path.poses).all():
-        raise PlanningError(f"path '{path.label}' collides with an obstacle")
-    k = max_curvature(path.poses)
-    if k > 1.0 / turning_radius_m * 1.01:
-        raise PlanningError(
-            f"path '{path.label}' turns with radius {1.0 / k:.2f} m, below "
-            f"the minimum of {turning_radius_m:g} m"
-        )

@@ -130,12 +130,6 @@ class LocalHeightmap:
     def observed(self) -> NDArray[np.bool_]:
         return self.counts > 0
 
-    def centres_frame(self) -> tuple[FloatArray, FloatArray]:
-        """Cell-centre coordinates (u, v) in the frame, each (nv, nu)."""
-        u, v = self.grid.axes()
-        uu, vv = np.meshgrid(u, v)
-        return uu, vv
-
     def centres_map(self) -> FloatArray:
         """Cell centres in the map frame, (nv, nu, 2)."""
         return self.frame.to_map(self.grid.centres())
@@ -231,14 +225,6 @@ def _reduce(
     np.maximum.at(heights, flat, z)
     heights[counts == 0] = np.nan
     return heights, counts
-
-
-def fill_holes_max(heights: FloatArray, max_passes: int | None = None) -> FloatArray:
-    """Fill NaN cells with the highest of their 8 neighbours, repeatedly, until none is left.
-
-    A grid with no finite cell comes back unchanged (all NaN).
-    """
-    return fill_holes(heights, "max", max_passes)
 
 
 def fill_holes(

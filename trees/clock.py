@@ -8,7 +8,6 @@ ticked without a clock raises, rather than silently falling back to wall time.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
@@ -35,13 +34,6 @@ class ManualClock:
 
     def set(self, t_s: float) -> None:
         self.t_s = float(t_s)
-
-
-class MonotonicClock:
-    """Wall time (``time.monotonic``), for trees ticked in real time."""
-
-    def now_s(self) -> float:
-        return time.monotonic()
 
 
 class _CallableClock:

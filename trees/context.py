@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from base.plan import Plan, RouteKind, RoutePoint, Subtask
+from base.plan import Plan, RoutePoint, Subtask
 from skills.machine import Machine, Observation, TruckBed
 from skills.terrain_memory import TerrainMemory
 
@@ -189,9 +189,6 @@ class ExcavatorContext:
                 f"route point {index} is not in the plan (0..{len(self.plan.route_points) - 1})"
             )
         return self.plan.route_points[index]
-
-    def is_transit(self, index: int) -> bool:
-        return self.route_point(index).kind is RouteKind.TRANSIT
 
     # -- machine ----------------------------------------------------------------------------
     def observe(self) -> Observation:

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from base.errors import PlanningError
 from base.geometry import Pose2D
 from base.regions import LocalRegion, RegionShape
-from skills.heightmap import LocalHeightmap, fill_holes_max, finite_points
+from skills.heightmap import LocalHeightmap, fill_holes, finite_points
 from skills.machine import PointCloud
 
 
@@ -34,7 +34,7 @@ def test_max_and_mean_per_cell() -> None:
 
 def test_holes_filled_with_highest_neighbour() -> None:
     h = np.array([[1.0, np.nan, 3.0], [np.nan, np.nan, np.nan], [0.0, np.nan, 0.5]])
-    out = fill_holes_max(h)
+    out = fill_holes(h, "max")
     assert np.isfinite(out).all()
     assert out[0, 1] == 3.0 and out[1, 1] == 3.0 and out[2, 1] == 0.5
     # never below the observed cells around it
@@ -42,7 +42,7 @@ def test_holes_filled_with_highest_neighbour() -> None:
 
 
 def test_all_empty_grid_stays_nan() -> None:
-    assert np.isnan(fill_holes_max(np.full((3, 3), np.nan))).all()
+    assert np.isnan(fill_holes(np.full((3, 3), np.nan), "max")).all()
 
 
 def test_non_finite_points_dropped_and_counted() -> None:

@@ -1,4 +1,4 @@
-"""digsite's base vocabulary: errors, task and plan types, geometry, validation helpers.
+"""digsite's base vocabulary: errors, task and plan types, geometry, grids, validation helpers.
 
 It imports nothing else of digsite; every other layer may import it.
 """

@@ -73,9 +73,7 @@ def dig_parameters(
     ``DEEP_CUT_BUCKETS`` deep (see ``DigParams.note``). Raises ``PlanningError`` with the
     reason when no reachable dig removes any soil.
     """
-    opts = options or DEFAULT_OPTIONS
-    if knobs:
-        opts = replace(opts, **knobs)  # type: ignore[arg-type]
+    opts = (options or DEFAULT_OPTIONS).updated(**knobs) if knobs else options or DEFAULT_OPTIONS
     planner = _DigPlanner(finite_points(points_map)[0], region, base, model, target_height_m)
     if attack is not None:
         return planner.plan(attack, opts)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 from base.errors import PlanningError
 
@@ -43,6 +43,15 @@ class MrspOptions:
             raise PlanningError(
                 f"penetration_scale must be in (0, 1], got {self.penetration_scale}"
             )
+
+    def updated(self, **knobs: float | bool | None) -> MrspOptions:
+        """These options with the named fields replaced; an unknown name is a ``TypeError``
+        that lists the valid ones."""
+        names = [f.name for f in fields(self)]
+        unknown = sorted(set(knobs) - set(names))
+        if unknown:
+            raise TypeError(f"unknown MRSP option(s) {unknown}; valid: {', '.join(names)}")
+        return replace(self, **knobs)  # type: ignore[arg-type]
 
 
 DEFAULT_OPTIONS = MrspOptions()

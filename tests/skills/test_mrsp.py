@@ -6,6 +6,7 @@ mocks); the volume a dig removes is measured with the simulator's own cut kernel
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -24,6 +25,7 @@ from skills.machine import BasePose, PointCloud, TruckBed
 from skills.mrsp import (
     DROP_OPENING_RAD,
     MAX_CUT_DEPTH_BUCKETS,
+    MrspOptions,
     attack_point,
     base_to_level,
     check_end_condition,
@@ -490,3 +492,39 @@ def test_material_against_a_trench_end_wall_is_dug_with_a_deeper_cut_and_a_note(
         sample(cone, np.random.default_rng(4)), sector(), ORIGIN, MODEL, target_height_m=0.0
     )
     assert plain.note == ""
+
+
+# -- options ------------------------------------------------------------------------------------
+
+
+def test_options_are_frozen_keyword_only_and_checked() -> None:
+    opts = MrspOptions(contain_bucket=False)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        opts.offset_m = 1.0  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        MrspOptions(0.5)  # type: ignore[misc]
+    with pytest.raises(PlanningError, match="penetration_scale"):
+        MrspOptions(penetration_scale=0.0)
+    with pytest.raises(TypeError, match=r"unknown MRSP option.*'offset'.*valid: offset_m"):
+        opts.updated(offset=1.0)
+    assert opts.updated(penetration_scale=0.5) == MrspOptions(
+        contain_bucket=False, penetration_scale=0.5
+    )
+
+
+def test_options_and_keywords_plan_the_same_dig() -> None:
+    pts = sample(cone, np.random.default_rng(5))
+    by_name = dig_parameters(
+        pts, sector(), ORIGIN, MODEL, target_height_m=0.0, penetration_scale=0.6
+    )
+    by_options = dig_parameters(
+        pts,
+        sector(),
+        ORIGIN,
+        MODEL,
+        target_height_m=0.0,
+        options=MrspOptions(penetration_scale=0.6),
+    )
+    full = dig_parameters(pts, sector(), ORIGIN, MODEL, target_height_m=0.0)
+    assert by_name == by_options
+    assert by_name.p_d <= full.p_d + 1e-9 and by_name != full

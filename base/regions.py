@@ -128,7 +128,11 @@ class LocalRegion:
             along, across = c * x + s * y, -s * x + c * y
             ok = (along >= self.r_min_m - tol_m) & (along <= self.r_max_m + tol_m)
             ok &= np.abs(across) <= self.beta / 2.0 + tol_m
-        return ok & points_in_polygon(pts[..., :2], self.clip_map, tol_m=tol_m)
+        # the clip polygon only for the points the shape keeps (the same mask, less work)
+        keep = np.array(ok, dtype=bool).reshape(-1)
+        flat = pts[..., :2].reshape(-1, 2)
+        keep[keep] = points_in_polygon(flat[keep], self.clip_map, tol_m=tol_m)
+        return keep.reshape(np.shape(ok))
 
     def seen_from(self, base: Pose2D) -> LocalParams:
         """Local parameters of this (map-fixed) region from the current base pose."""

@@ -199,6 +199,11 @@ class PortSpec:
         return isinstance(self.default, str) and is_pointer(self.default)
 
     @property
+    def mandatory(self) -> bool:
+        """Whether a tree file must write this port."""
+        return self.required and self.default is None
+
+    @property
     def reads(self) -> bool:
         return self.direction in ("input", "inout")
 

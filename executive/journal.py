@@ -317,7 +317,3 @@ class _Tx:
     def __exit__(self, exc_type: object, *_: object) -> None:
         if self.outer:
             self.db.execute("ROLLBACK" if exc_type else "COMMIT")
-
-
-def iter_rows(journal: Journal, sql: str) -> Iterator[tuple[Any, ...]]:
-    yield from journal.db.execute(sql)

@@ -6,6 +6,7 @@ mocks); the volume a dig removes is measured with the simulator's own cut kernel
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -24,14 +25,15 @@ from skills.machine import BasePose, PointCloud, TruckBed
 from skills.mrsp import (
     DROP_OPENING_RAD,
     MAX_CUT_DEPTH_BUCKETS,
+    MrspOptions,
     attack_point,
     base_to_level,
+    check_end_condition,
     dig_parameters,
     drop_offset_m,
     dump_target,
     level_to_base,
     map_to_level,
-    mrsp_cycle_done,
     region_state,
 )
 
@@ -120,8 +122,11 @@ def test_coverage_says_how_much_of_the_region_the_scan_saw() -> None:
     flat = edge.copy()
     flat[:, 2] = -0.05
     assert region_state(flat, sector()).coverage < 0.2
-    assert not mrsp_cycle_done(flat, sector(), EndCondition(EndMode.LOOSE), 0.0)
-    assert mrsp_cycle_done(flat, sector(), EndCondition(EndMode.LOOSE), 0.0, min_coverage=0.0)
+    blind = check_end_condition(flat, sector(), EndCondition(EndMode.LOOSE), 0.0)
+    assert not blind.done
+    assert blind.why_not.startswith("only ") and "of the region is known" in blind.why_not
+    loose = check_end_condition(flat, sector(), EndCondition(EndMode.LOOSE), 0.0, min_coverage=0.0)
+    assert loose.done and loose.why_not == ""
 
 
 def test_region_state_is_robust_to_one_outlier_return() -> None:
@@ -307,8 +312,11 @@ def test_end_condition_table(
     avg: float, bump: float, rigid: bool, regular: bool, loose: bool
 ) -> None:
     pts = flat_with_bump(avg, bump)
-    got = {mode: mrsp_cycle_done(pts, sector(), EndCondition(mode, 0.1), 0.0) for mode in EndMode}
+    checks = {m: check_end_condition(pts, sector(), EndCondition(m, 0.1), 0.0) for m in EndMode}
+    got = {mode: c.done for mode, c in checks.items()}
     assert got == {EndMode.RIGID: rigid, EndMode.REGULAR: regular, EndMode.LOOSE: loose}
+    for mode, c in checks.items():  # a miss says which condition and what it saw
+        assert c.done or c.why_not.startswith(f"end condition {mode.value} not yet met")
 
 
 # -- dump targets (paper 4.1.3) -------------------------------------------------------------------
@@ -484,3 +492,39 @@ def test_material_against_a_trench_end_wall_is_dug_with_a_deeper_cut_and_a_note(
         sample(cone, np.random.default_rng(4)), sector(), ORIGIN, MODEL, target_height_m=0.0
     )
     assert plain.note == ""
+
+
+# -- options ------------------------------------------------------------------------------------
+
+
+def test_options_are_frozen_keyword_only_and_checked() -> None:
+    opts = MrspOptions(contain_bucket=False)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        opts.offset_m = 1.0  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        MrspOptions(0.5)  # type: ignore[misc]
+    with pytest.raises(PlanningError, match="penetration_scale"):
+        MrspOptions(penetration_scale=0.0)
+    with pytest.raises(TypeError, match=r"unknown MRSP option.*'offset'.*valid: offset_m"):
+        opts.updated(offset=1.0)
+    assert opts.updated(penetration_scale=0.5) == MrspOptions(
+        contain_bucket=False, penetration_scale=0.5
+    )
+
+
+def test_options_and_keywords_plan_the_same_dig() -> None:
+    pts = sample(cone, np.random.default_rng(5))
+    by_name = dig_parameters(
+        pts, sector(), ORIGIN, MODEL, target_height_m=0.0, penetration_scale=0.6
+    )
+    by_options = dig_parameters(
+        pts,
+        sector(),
+        ORIGIN,
+        MODEL,
+        target_height_m=0.0,
+        options=MrspOptions(penetration_scale=0.6),
+    )
+    full = dig_parameters(pts, sector(), ORIGIN, MODEL, target_height_m=0.0)
+    assert by_name == by_options
+    assert by_name.p_d <= full.p_d + 1e-9 and by_name != full

@@ -39,15 +39,37 @@ from py_trees import composites as pc
 from py_trees import decorators as pd
 
 from trees._base import Behaviour
-from trees.actions import Sleep
+from trees.actions import ScriptCondition, ScriptNode, Sleep, UnsetBlackboard, WasEntryUpdated
 from trees.controls import (
+    BtFallback,
+    BtReactive,
+    BtSequence,
+    IfThenElse,
+    ParallelAll,
     PauseUnless,
     RecoveryNode,
     RepeatUntil,
+    Switch,
     ThresholdParallel,
+    TryCatch,
+    WhileDoElse,
     resolve_threshold,
 )
-from trees.decorators import Delay, Repeat, RetryUntilSuccessful, SubTreeNode, Timeout
+from trees.decorators import (
+    Delay,
+    EntryUpdated,
+    Loop,
+    Precondition,
+    Repeat,
+    RetryUntilSuccessful,
+    RunOnce,
+    Scripted,
+    SubTreeNode,
+    Timeout,
+)
+from trees.ports import Scope
+from trees.script_env import BlackboardEnv, FromBlackboard
+from trees.scripting import Script
 from trees.specs import LeafSpec, PortSpec, format_literal
 
 __all__ = [
@@ -74,6 +96,28 @@ Build = Callable[[str, list[Behaviour], dict[str, Any]], Behaviour]
 Check = Callable[[dict[str, Any], int], str | None]
 
 
+@dataclass
+class BuildContext:
+    """What a node that reads scripts or blackboard keys needs from the loader."""
+
+    scope: Scope
+    env: BlackboardEnv
+    raw: dict[str, str]
+    script: Callable[[str], Script]  # parse one attribute as a script (errors: file:line:col)
+
+    def key(self, text: str) -> str:
+        """The absolute key an ``entry``/``key`` text names (``{k}`` or ``k``)."""
+        t = text.strip()
+        name = t[1:-1].strip() if t.startswith("{") and t.endswith("}") else t
+        binding = self.scope.resolve(name)
+        if not hasattr(binding, "key"):
+            raise ValueError(f"'{name}' is set to a literal by the enclosing <SubTree>")
+        return str(binding.key)
+
+
+BuildWithContext = Callable[[str, list[Behaviour], dict[str, Any], BuildContext], Behaviour]
+
+
 @dataclass(frozen=True)
 class StandardNode:
     """A node type the loader knows without the skill registry."""
@@ -87,6 +131,8 @@ class StandardNode:
     builtin: bool = True  # part of BT.CPP (Groot2 knows it); False: ours, listed in the palette
     description: str = ""
     check: Check | None = None
+    build_ctx: BuildWithContext | None = None  # used instead of build when set
+    literal_ports: frozenset[str] = frozenset()  # scripts and names: never read at run time
 
 
 def _int_port(name: str, default: int | None, description: str) -> PortSpec:
@@ -96,7 +142,7 @@ def _int_port(name: str, default: int | None, description: str) -> PortSpec:
 def _at_least(port: str, lo: int, *, or_minus_one: bool = False) -> Check:
     def check(params: dict[str, Any], _n: int) -> str | None:
         value = params.get(port)
-        if value is None or value >= lo or (or_minus_one and value == -1):
+        if value is None or isinstance(value, FromBlackboard) or value >= lo or (or_minus_one and value == -1):
             return None
         return f"{port} must be >= {lo}" + (" or -1 (no limit)" if or_minus_one else "")
 
@@ -105,6 +151,8 @@ def _at_least(port: str, lo: int, *, or_minus_one: bool = False) -> Check:
 
 def _parallel_check(params: dict[str, Any], n: int) -> str | None:
     for port in ("success_count", "failure_count"):
+        if isinstance(params.get(port), FromBlackboard):
+            continue
         t = resolve_threshold(params.get(port, -1 if port == "success_count" else 1), n)
         if not 1 <= t <= n:
             return (
@@ -266,6 +314,209 @@ _NODES = [
     ),
 ]
 
+
+
+_STATUS = ("SUCCESS", "FAILURE", "SKIPPED", "RUNNING")
+
+
+def _str_port(name: str, description: str, *, required: bool = True, **kw: Any) -> PortSpec:
+    return PortSpec(name, "input", str, required=required, description=description, **kw)
+
+
+def _script_leaf(id_: str, kind: NodeKind, cls: Any, description: str) -> StandardNode:
+    return StandardNode(
+        id_,
+        kind,
+        lambda n, c, p: Behaviour(n),
+        ports=(_str_port("code", "the script (BT.CPP's scripting language)"),),
+        min_children=0,
+        max_children=0,
+        description=description,
+        build_ctx=lambda n, c, p, ctx: cls(n, ctx.script("code"), ctx.env),
+        literal_ports=frozenset({"code"}),
+    )
+
+
+def _entry_key(ctx: BuildContext) -> str:
+    return ctx.key(ctx.raw["entry"])
+
+
+def _switch(cases: int) -> StandardNode:
+    ports = (
+        _str_port("variable", "the value to match (default child when not set)", required=False),
+        *(_str_port(f"case_{i}", f"value of case {i}", required=False) for i in range(1, cases + 1)),
+    )
+    return StandardNode(
+        f"Switch{cases}",
+        "Control",
+        lambda n, c, p: Switch(
+            n, c, f"Switch{cases}", p.get("variable"), [p.get(f"case_{i}") for i in range(1, cases + 1)]
+        ),
+        ports=ports,
+        min_children=cases + 1,
+        max_children=cases + 1,
+        description=f"tick the child of the case that matches 'variable'; the last is the default",
+    )
+
+
+def _loop(id_: str, item_type: type) -> StandardNode:
+    return StandardNode(
+        id_,
+        "Decorator",
+        lambda n, c, p: Behaviour(n),
+        ports=(
+            PortSpec("queue", "input", "any", description="items separated by ';', or {key}"),
+            PortSpec(
+                "if_empty", "input", _STATUS[:3], default="SUCCESS", description="status when empty"
+            ),
+            PortSpec("value", "output", item_type, required=False, description="the item popped"),
+        ),
+        min_children=1,
+        max_children=1,
+        description="pop an item of the queue into value and tick the child, until empty",
+        build_ctx=lambda n, c, p, ctx: Loop(
+            n,
+            c[0],
+            id_,
+            item_type,
+            p["queue"],
+            p["value"].key if isinstance(p.get("value"), FromBlackboard) else None,
+            p.get("if_empty", "SUCCESS"),
+        ),
+    )
+
+
+def _entry_decorator(id_: str, description: str) -> StandardNode:
+    return StandardNode(
+        id_,
+        "Decorator",
+        lambda n, c, p: Behaviour(n),
+        ports=(PortSpec("entry", "input", "any", description="the entry to watch ({key} or key)"),),
+        min_children=1,
+        max_children=1,
+        description=description,
+        build_ctx=lambda n, c, p, ctx: EntryUpdated(n, c[0], id_, ctx.raw["entry"], _entry_key(ctx)),
+        literal_ports=frozenset({"entry"}),
+    )
+
+
+def _parallel_all_check(params: dict[str, Any], n: int) -> str | None:
+    value = params.get("max_failures", 1)
+    if isinstance(value, FromBlackboard):
+        return None
+    t = resolve_threshold(value, n)
+    if n < t:
+        return f"max_failures={value} is more than its {n} children (it could never fail)"
+    return None
+
+
+_NODES += [
+    _script_leaf("Script", "Action", ScriptNode, "run a script on the blackboard; SUCCESS"),
+    _script_leaf(
+        "ScriptCondition", "Condition", ScriptCondition, "SUCCESS if the script is true"
+    ),
+    StandardNode(
+        "UnsetBlackboard",
+        "Action",
+        lambda n, c, p: Behaviour(n),
+        ports=(_str_port("key", "name of the entry to remove"),),
+        min_children=0,
+        max_children=0,
+        description="remove a blackboard entry",
+        build_ctx=lambda n, c, p, ctx: UnsetBlackboard(n, ctx.raw["key"], ctx.key(ctx.raw["key"])),
+        literal_ports=frozenset({"key"}),
+    ),
+    StandardNode(
+        "WasEntryUpdated",
+        "Action",
+        lambda n, c, p: Behaviour(n),
+        ports=(PortSpec("entry", "input", "any", description="the entry to watch ({key} or key)"),),
+        min_children=0,
+        max_children=0,
+        description="SUCCESS if the entry was written since the last tick of this node",
+        build_ctx=lambda n, c, p, ctx: WasEntryUpdated(n, ctx.raw["entry"], _entry_key(ctx)),
+        literal_ports=frozenset({"entry"}),
+    ),
+    _entry_decorator("SkipUnlessUpdated", "tick the child only if the entry was written, else skip"),
+    _entry_decorator("WaitValueUpdate", "RUNNING until the entry is written, then tick the child"),
+    StandardNode(
+        "Precondition",
+        "Decorator",
+        lambda n, c, p: Behaviour(n),
+        ports=(
+            _str_port("if", "the condition (a script)"),
+            PortSpec("else", "input", _STATUS, default="FAILURE", description="status if false"),
+        ),
+        min_children=1,
+        max_children=1,
+        description="tick the child if the script is true, else return 'else'",
+        build_ctx=lambda n, c, p, ctx: Precondition(
+            n, c[0], ctx.script("if"), ctx.env, p.get("else", "FAILURE")
+        ),
+        literal_ports=frozenset({"if", "else"}),
+    ),
+    _ctrl(
+        "IfThenElse",
+        lambda n, c, p: IfThenElse(n, c),
+        "if child 1 succeeds tick child 2, else child 3 (FAILURE with two children)",
+        min_children=2,
+        max_children=3,
+    ),
+    _ctrl(
+        "WhileDoElse",
+        lambda n, c, p: WhileDoElse(n, c),
+        "every tick: child 1 decides between child 2 and child 3 (halting the other)",
+        min_children=2,
+        max_children=3,
+    ),
+    *(_switch(k) for k in range(2, 7)),
+    _ctrl(
+        "SequenceWithMemory",
+        lambda n, c, p: BtSequence(n, c, "SequenceWithMemory"),
+        "Sequence that resumes at a failed child instead of starting over",
+    ),
+    _ctrl(
+        "AsyncSequence",
+        lambda n, c, p: BtSequence(n, c, "AsyncSequence"),
+        "Sequence that returns RUNNING after each child that succeeds at once",
+    ),
+    _ctrl(
+        "AsyncFallback",
+        lambda n, c, p: BtFallback(n, c, "AsyncFallback"),
+        "Fallback that returns RUNNING after each child that fails at once",
+    ),
+    _ctrl(
+        "ParallelAll",
+        lambda n, c, p: ParallelAll(n, c, **p),
+        "tick all children until all finish; FAILURE if max_failures of them failed",
+        ports=(_int_port("max_failures", 1, "failures that fail the node (-1: all)"),),
+        check=_parallel_all_check,
+    ),
+    _ctrl(
+        "TryCatch",
+        lambda n, c, p: TryCatch(n, c, **p),
+        "children 1..n-1 as a Sequence; on failure run the last child, then FAILURE",
+        ports=(
+            PortSpec(
+                "catch_on_halt", "input", bool, default=False, description="run the catch on halt"
+            ),
+        ),
+        min_children=2,
+    ),
+    _deco(
+        "RunOnce",
+        lambda n, c, p: RunOnce(n, c, **p),
+        "tick the child until it finishes once; then skip (or repeat its status)",
+        ports=(
+            PortSpec("then_skip", "input", bool, default=True, description="skip afterwards"),
+        ),
+    ),
+    _loop("LoopInt", int),
+    _loop("LoopDouble", float),
+    _loop("LoopString", str),
+    _loop("LoopBool", bool),
+]
+
 STANDARD: dict[str, StandardNode] = {node.id: node for node in _NODES}
 
 # Standard leaves that read or write the blackboard: bound like registered leaves.
@@ -275,49 +526,38 @@ BUILTIN_LEAVES: dict[str, LeafSpec] = {
         "Action",
         "trees.actions:SetBlackboard",
         (
-            PortSpec("value", "input", str, description="text to write"),
-            PortSpec("output_key", "inout", "any", description="blackboard entry to write"),
+            PortSpec("value", "input", "any", description="text to write, or {entry} to copy"),
+            PortSpec("output_key", "input", "any", description="name of the entry to write"),
         ),
-        "write a value to a blackboard entry",
+        "write a value to the blackboard entry named output_key",
     ),
 }
 
 UNSUPPORTED: dict[str, str] = {
-    name: "digsite does not evaluate BT.CPP scripts"
-    for name in (
-        "Script",
-        "ScriptCondition",
-        "Precondition",
-        "UnsetBlackboard",
-        "WasEntryUpdated",
-        "SkipUnlessUpdated",
-        "WaitValueUpdate",
-    )
-} | {
-    name: "not supported by digsite's py_trees mapping"
-    for name in (
-        "IfThenElse",
-        "WhileDoElse",
-        "Switch2",
-        "Switch3",
-        "Switch4",
-        "Switch5",
-        "Switch6",
-        "SequenceWithMemory",
-        "ParallelAll",
-        "ReactiveParallel",
-        "RunOnce",
-        "LoopInt",
-        "LoopDouble",
-        "LoopString",
-        "LoopBool",
-        "TryCatch",
-        "ManualSelector",
-        "SubTreePlus",
-        "SequenceStar",
-        "FallbackStar",
-    )
+    name: "not a BT.CPP 4.10 builtin (an old or optional name); digsite does not provide it"
+    for name in ("ReactiveParallel", "ManualSelector", "SubTreePlus", "SequenceStar", "FallbackStar")
 }
+
+# Sequence-like and Fallback-like nodes whose BT.CPP-faithful class also steps over SKIPPED
+# children; the loader uses them instead of py_trees' composites when a child can skip.
+SKIP_AWARE: dict[str, Callable[[str, list[Behaviour]], Behaviour]] = {
+    "Sequence": lambda n, c: BtSequence(n, c, "Sequence"),
+    "Fallback": lambda n, c: BtFallback(n, c, "Fallback"),
+    "ReactiveSequence": lambda n, c: BtReactive(n, c, "ReactiveSequence"),
+    "ReactiveFallback": lambda n, c: BtReactive(n, c, "ReactiveFallback"),
+}
+
+
+def can_skip(node: Behaviour) -> bool:
+    """Whether ``node`` may return BT.CPP's SKIPPED (py_trees INVALID) to its parent."""
+    flag = getattr(node, "can_skip", None)
+    if flag is not None:
+        return bool(flag)
+    if isinstance(node, py_trees.decorators.Decorator):
+        return can_skip(node.decorated)
+    if isinstance(node, py_trees.composites.Composite) and node.children:
+        return all(can_skip(c) for c in node.children)
+    return False
 
 
 @dataclass
@@ -372,6 +612,11 @@ def _stock_parallel(node: py_trees.composites.Parallel) -> tuple[str, dict[str, 
 
 def describe(node: Behaviour) -> NodeDescription | None:
     """``node`` in BT.CPP terms, or None if BT.CPP has no equivalent."""
+    if isinstance(node, Scripted):
+        inner = describe(node.decorated)
+        if inner is not None:
+            inner.attrs.update(node.attributes)
+        return inner
     ports = getattr(node, "ports", None)
     if ports is not None and hasattr(ports, "spec") and hasattr(ports, "raw"):
         return NodeDescription(ports.spec.id, ports.spec.kind, node.name, dict(ports.raw))
@@ -380,7 +625,7 @@ def describe(node: Behaviour) -> NodeDescription | None:
         if node.autoremap:
             attrs["_autoremap"] = "true"
         return NodeDescription("SubTree", "SubTree", node.name, attrs, list(node.children))
-    bt_id = getattr(type(node), "bt_id", "")
+    bt_id = getattr(node, "bt_id", "")
     if bt_id in STANDARD and hasattr(node, "bt_params"):
         return NodeDescription(
             bt_id, STANDARD[bt_id].kind, node.name, _params(node), list(node.children)

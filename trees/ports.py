@@ -20,6 +20,7 @@ from typing import Any
 
 import py_trees
 
+from trees.entries import bump
 from trees.specs import LeafSpec, PortSpec, check_value, is_pointer
 
 KEY = re.compile(r"^@?[A-Za-z_][A-Za-z0-9_]*$")
@@ -215,6 +216,7 @@ class PortBinding:
         except TypeError as exc:
             raise PortValueError(f"{self.spec.id}.{name} -> {key}: {exc}") from None
         self.client.set(name, typed, overwrite=True)
+        bump(key)  # BT.CPP's sequence id (WasEntryUpdated and friends)
 
     def __repr__(self) -> str:
         return f"PortBinding({self.spec.id}, {self.raw})"

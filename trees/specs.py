@@ -149,6 +149,11 @@ def check_value(value: Any, port_type: PortType) -> Any:
             raise TypeError(f"{exc} (expected {_valid_text(port_type)})") from None
     if port_type is float and isinstance(value, int | float) and not isinstance(value, bool):
         return float(value)
+    # BT.CPP casts numbers that fit (scripts compute in double): 2.0 reads as int 2, 0/1 as bool
+    if port_type is int and isinstance(value, float) and value.is_integer():
+        return int(value)
+    if port_type is bool and isinstance(value, int | float) and value in (0, 1):
+        return bool(value)
     if port_type is int and isinstance(value, int) and not isinstance(value, bool):
         return value
     if (port_type is str or port_type is bool) and isinstance(value, port_type):

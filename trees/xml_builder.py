@@ -15,9 +15,16 @@ from typing import Any
 from base.errors import RegistryError, TreeFileError
 from trees._base import Behaviour
 from trees.binding import bind_ports, did_you_mean
-from trees.decorators import SubTreeNode
-from trees.leaf import LeafStub
-from trees.nodes import BUILTIN_LEAVES, STANDARD, UNSUPPORTED, StandardNode
+from trees.decorators import Scripted, SubTreeNode
+from trees.nodes import (
+    BUILTIN_LEAVES,
+    SKIP_AWARE,
+    STANDARD,
+    UNSUPPORTED,
+    BuildContext,
+    StandardNode,
+    can_skip,
+)
 from trees.ports import (
     Binding,
     BlackboardKey,
@@ -28,6 +35,8 @@ from trees.ports import (
     pointer_key,
 )
 from trees.registry import SkillRegistry
+from trees.script_env import ENUMS, BlackboardEnv, FromBlackboard, attribute_span
+from trees.scripting import Script, ScriptError, parse_script
 from trees.specs import IDENTIFIER, LeafSpec, LiteralError, convert_literal, is_pointer, type_name
 from trees.xml_document import TreeDocument
 from trees.xml_parse import XmlElement
@@ -77,6 +86,9 @@ class Builder:
     key_uses: dict[str, _KeyUse] = field(default_factory=dict)
     node_count: int = 0
     subtree_count: int = 0
+    # Keys a port of the tree points at: BT.CPP creates these entries when it builds the tree,
+    # so a script may assign them with '=' before anyone wrote them.
+    declared: set[str] = field(default_factory=set)
 
     # -- reporting ---------------------------------------------------------------------------
     def error(
@@ -128,6 +140,32 @@ class Builder:
         return self.added(node, el)
 
     def node(self, el: XmlElement, scope: Scope, stack: list[str]) -> Behaviour | None:
+        built = self.plain_node(el, scope, stack)
+        scripts = self.conditions(el)
+        if built is None or not scripts:
+            return built
+        return Scripted(built, scripts, self.env(scope))
+
+    def env(self, scope: Scope) -> BlackboardEnv:
+        return BlackboardEnv(scope, self.declared, ENUMS)
+
+    def script(self, el: XmlElement, attr: str) -> Script:
+        text = el.attrs[attr]
+        return parse_script(text, span=attribute_span(el.file, el.line, attr, text), field=attr)
+
+    def conditions(self, el: XmlElement) -> dict[str, Script]:
+        """The pre/post-condition scripts written on a node (``_skipIf``, ``_post``, ...)."""
+        scripts = {}
+        for attr in SCRIPTED:
+            if attr in el.attrs:
+                try:
+                    scripts[attr] = self.script(el, attr)
+                except ScriptError as exc:
+                    if len(self.errors) < MAX_ERRORS:
+                        self.errors.append(exc)
+        return scripts
+
+    def plain_node(self, el: XmlElement, scope: Scope, stack: list[str]) -> Behaviour | None:
         if el.tag == "SubTree":
             return self.subtree(el, scope, stack)
         node_id = self.node_id(el)
@@ -201,13 +239,7 @@ class Builder:
             if key in ("ID", "name") or key in METADATA:
                 continue
             if key in SCRIPTED:
-                self.error(
-                    el,
-                    f"{node_id}: scripted pre/post conditions ({key}) are not supported",
-                    field=key,
-                    valid="guard with a Condition leaf or a control node instead",
-                )
-                continue
+                continue  # evaluated around the node (Scripted), see conditions()
             texts[key] = value
         return texts
 
@@ -279,21 +311,61 @@ class Builder:
         stack: list[str],
     ) -> Behaviour | None:
         before = len(self.errors)
-        # a foreign control's ports may point at the blackboard: it is only validated
-        foreign = self.registry.is_foreign(spec.id)
-        bound = bind_ports(spec.id, spec.ports, texts, scope, literal_only=not foreign)
+        # standard nodes read a {key} parameter when they need it (FromBlackboard); a registered
+        # control's parameters are literals, a foreign control's may point anywhere (validated)
+        literal_only = spec.id not in STANDARD and not self.registry.is_foreign(spec.id)
+        bound = bind_ports(spec.id, spec.ports, texts, scope, literal_only=literal_only)
         for p in bound.problems:
             self.error(el, p.message, field=p.field, valid=p.valid)
+        values = self.parameters(spec, el, bound.values, bound.bindings)
         counted = self.children_count(spec, el)
         children = [self.node(child, scope, stack) for child in el.children]
         if not bound.problems and counted and spec.check is not None:
-            problem = spec.check(bound.values, len(el.children))
+            problem = spec.check(values, len(el.children))
             if problem:
                 self.error(el, f"{spec.id}: {problem}")
         if len(self.errors) > before or any(c is None for c in children):
             return None
-        built = spec.build(name, [c for c in children if c is not None], bound.values)
+        kids = [c for c in children if c is not None]
+        try:
+            if spec.id in SKIP_AWARE and any(can_skip(c) for c in kids):
+                built = SKIP_AWARE[spec.id](name, kids)
+            elif spec.build_ctx is not None:
+                ctx = BuildContext(scope, self.env(scope), dict(texts), lambda a: self.script(el, a))
+                built = spec.build_ctx(name, kids, values, ctx)
+            else:
+                built = spec.build(name, kids, values)
+        except ScriptError as exc:
+            self.errors.append(exc)
+            return None
+        except ValueError as exc:
+            self.error(el, f"{spec.id}: {exc}")
+            return None
         return self.added(built, el)
+
+    def parameters(
+        self, spec: StandardNode, el: XmlElement, values: dict[str, Any], bindings: dict[str, Any]
+    ) -> dict[str, Any]:
+        """Typed literals, and ``FromBlackboard`` for parameters written as ``{key}`` (BT.CPP
+        reads those with getInput when it needs them)."""
+        out = dict(values)
+        for port_name, binding in bindings.items():
+            if port_name in out or not isinstance(binding, BlackboardKey):
+                continue
+            text = el.attrs.get(port_name, "")
+            if port_name in spec.literal_ports:
+                self.error(
+                    el,
+                    f"{spec.id}.{port_name}={text} must be written in the tree file, not read "
+                    "from the blackboard",
+                    field=port_name,
+                    valid=f'{port_name}="..."',
+                )
+                continue
+            port = next(p for p in spec.ports if p.name == port_name)
+            out[port_name] = FromBlackboard(binding.key, text, port.type, f"{spec.id} '{el.line}'")
+            self.declared.add(binding.key)
+        return out
 
     def leaf(
         self,
@@ -325,6 +397,7 @@ class Builder:
             namespace=self.namespace,
             client_name=name,
         )
+        self.declared.update(b.key for b in bound.bindings.values() if isinstance(b, BlackboardKey))
         if self.instantiate or builtin:
             factory: Any = spec.load_factory()
             node = factory(name=name, ports=binding)
@@ -335,7 +408,35 @@ class Builder:
                 )
         else:
             node = LeafStub(name=name, ports=binding)
+        if spec.id == "SetBlackboard":
+            self.set_blackboard(node, el, texts, scope)
         return self.added(node, el)
+
+    def set_blackboard(
+        self, node: Behaviour, el: XmlElement, texts: dict[str, str], scope: Scope
+    ) -> None:
+        """BT.CPP's SetBlackboard: ``output_key`` is the entry's name, resolved in the node's
+        scope; digsite's old ``output_key="{name}"`` still writes ``name``, with a warning."""
+        text = texts.get("output_key", "").strip()
+        node.key_types = self.key_uses  # type: ignore[attr-defined]
+        if is_pointer(text):
+            self.doc.warnings.append(
+                f"{el.file}:{el.line}: SetBlackboard output_key=\"{text}\" is digsite's old form "
+                "(deprecated): BT.CPP reads output_key as the entry's name and refuses this "
+                f'tree; write output_key="{pointer_key(text, "output_key")}"'
+            )
+            return
+        binding = scope.resolve(text)
+        if isinstance(binding, BlackboardKey):
+            node.target_key = binding.key  # type: ignore[attr-defined]
+            self.declared.add(binding.key)
+        else:
+            self.error(
+                el,
+                f"SetBlackboard output_key='{text}' is set to the literal '{binding.text}' by the "
+                "enclosing <SubTree>; it needs an entry to write",
+                field="output_key",
+            )
 
     def check_key_types(self, spec: LeafSpec, bindings: dict[str, Binding], el: XmlElement) -> bool:
         ok = True

@@ -19,6 +19,7 @@ from trees.binding import did_you_mean
 from trees.nodes import BUILTIN_LEAVES, STANDARD, UNSUPPORTED
 from trees.ports import Scope, normalise_namespace
 from trees.registry import REGISTRY, SkillRegistry
+from trees.script_env import remember_text
 from trees.xml_builder import EXPLICIT, Builder, SourceLocation
 from trees.xml_document import TreeDocument, collect_document, library_dir
 from trees.xml_parse import XmlElement, parse_xml, read_xml
@@ -178,6 +179,7 @@ def parse_tree_text(
 ) -> LoadedTree:
     """``load_tree`` for XML text; includes resolve against ``base_dir`` (default: cwd)."""
     registry = registry or REGISTRY
+    remember_text(file, text)
     root_el = parse_xml(text, file)
     base = Path(base_dir).resolve() if base_dir is not None else Path.cwd()
     doc = read_document(

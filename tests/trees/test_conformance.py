@@ -32,7 +32,11 @@ def test_the_library_has_the_task_trees():
 @pytest.mark.parametrize("path", library_files(), ids=lambda p: p.name)
 def test_every_bundled_file_validates(path):
     loaded = validate_file(path)
-    assert loaded and all(t.warnings == () for t in loaded)
+    # The library still writes SetBlackboard in digsite's old form (output_key="{key}"), which
+    # the loader accepts with a deprecation warning; the conf branch rewrites it in BT.CPP's
+    # form. Any other warning fails.
+    others = [w for t in loaded for w in t.warnings if "SetBlackboard output_key" not in w]
+    assert loaded and others == []
 
 
 def run(name: str, world: DryWorld, max_ticks: int = 5000):

@@ -73,22 +73,22 @@ CASES = {
         "{dig_params}",
     ),
     "bad key": (tree('<Dig dig_params="{a.b}"/>'), 3, "'.' and '/' are not allowed", "{key}"),
-    "pointer for standard parameter": (
-        tree('<Timeout msec="{limit}"><AlwaysSuccess/></Timeout>'),
+    "pointer for a script": (
+        tree('<Script code="{code}"/>'),
         3,
-        "must be known when the tree is loaded",
-        "msec=",
+        "must be written in the tree file",
+        "code=",
     ),
-    "scripted attribute": (
-        tree('<AlwaysSuccess _skipIf="x"/>'),
+    "script syntax": (
+        tree('<AlwaysSuccess _skipIf="x =="/>'),
         3,
-        "scripted pre/post conditions",
-        "Condition leaf",
+        "unexpected end of script",
+        "a name",
     ),
     "unsupported node": (
-        tree('<Script code="a:=1"/>'),
+        tree('<ManualSelector><AlwaysSuccess/></ManualSelector>'),
         3,
-        "does not evaluate BT.CPP scripts",
+        "not a BT.CPP 4.10 builtin",
         "standard nodes:",
     ),
     "ID in compact syntax": (

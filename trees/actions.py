@@ -141,12 +141,13 @@ class UnsetBlackboard(py_trees.behaviour.Behaviour):
 
     bt_id = "UnsetBlackboard"
 
-    def __init__(self, name: str, key: str, entry_key: str) -> None:
+    def __init__(self, name: str, key: str, entry_key: str, declared: set[str]) -> None:
         super().__init__(name=name)
-        self.key, self.entry_key = key, entry_key
+        self.key, self.entry_key, self.declared = key, entry_key, declared
 
     def update(self) -> Status:
         entries.unset(self.entry_key)
+        self.declared.discard(self.entry_key)  # gone, as BT.CPP's Blackboard::unset removes it
         return Status.SUCCESS
 
     def bt_params(self) -> dict[str, Any]:

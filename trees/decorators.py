@@ -326,8 +326,10 @@ class Loop(DigsiteDecorator):
         queue: Any,
         value_key: str | None,
         if_empty: str = "SUCCESS",
+        value_text: str | None = None,
     ) -> None:
         super().__init__(name=name, child=child)
+        self.value_text = value_text
         self.bt_id, self.item_type, self.queue = bt_id, item_type, queue
         self.value_key, self.if_empty = value_key, if_empty
         self.static = None if hasattr(queue, "key") else parse_queue(str(queue), item_type)
@@ -379,6 +381,8 @@ class Loop(DigsiteDecorator):
 
     def bt_params(self) -> dict[str, Any]:
         params: dict[str, Any] = {"queue": str(self.queue), "if_empty": self.if_empty}
+        if self.value_text is not None:
+            params["value"] = self.value_text
         return params
 
 

@@ -342,9 +342,13 @@ def _entry_key(ctx: BuildContext) -> str:
 
 
 def _switch(cases: int) -> StandardNode:
+    # "any": BT.CPP reads them with getInput<std::string>, which prints numbers as text
     ports = (
-        _str_port("variable", "the value to match (default child when not set)", required=False),
-        *(_str_port(f"case_{i}", f"value of case {i}", required=False) for i in range(1, cases + 1)),
+        PortSpec("variable", "input", "any", required=False, description="the value to match"),
+        *(
+            PortSpec(f"case_{i}", "input", "any", required=False, description=f"case {i}")
+            for i in range(1, cases + 1)
+        ),
     )
     return StandardNode(
         f"Switch{cases}",
@@ -382,6 +386,7 @@ def _loop(id_: str, item_type: type) -> StandardNode:
             p["queue"],
             p["value"].key if isinstance(p.get("value"), FromBlackboard) else None,
             p.get("if_empty", "SUCCESS"),
+            ctx.raw.get("value"),
         ),
     )
 
@@ -396,7 +401,6 @@ def _entry_decorator(id_: str, description: str) -> StandardNode:
         max_children=1,
         description=description,
         build_ctx=lambda n, c, p, ctx: EntryUpdated(n, c[0], id_, ctx.raw["entry"], _entry_key(ctx)),
-        literal_ports=frozenset({"entry"}),
     )
 
 
@@ -423,7 +427,9 @@ _NODES += [
         min_children=0,
         max_children=0,
         description="remove a blackboard entry",
-        build_ctx=lambda n, c, p, ctx: UnsetBlackboard(n, ctx.raw["key"], ctx.key(ctx.raw["key"])),
+        build_ctx=lambda n, c, p, ctx: UnsetBlackboard(
+            n, ctx.raw["key"], ctx.key(ctx.raw["key"]), ctx.env.declared
+        ),
         literal_ports=frozenset({"key"}),
     ),
     StandardNode(
@@ -435,7 +441,6 @@ _NODES += [
         max_children=0,
         description="SUCCESS if the entry was written since the last tick of this node",
         build_ctx=lambda n, c, p, ctx: WasEntryUpdated(n, ctx.raw["entry"], _entry_key(ctx)),
-        literal_ports=frozenset({"entry"}),
     ),
     _entry_decorator("SkipUnlessUpdated", "tick the child only if the entry was written, else skip"),
     _entry_decorator("WaitValueUpdate", "RUNNING until the entry is written, then tick the child"),

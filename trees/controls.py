@@ -10,7 +10,10 @@ from py_trees.common import Status
 
 from trees._base import Behaviour, Decide, DigsiteControl, stop_running
 from trees.clock import Timed, reached
+from trees.ports import PortValueError
 from trees.reasons import fail, failure_reason
+from trees.script_env import ENUMS, int_param, resolve
+from trees.scripting import to_std_string
 
 RUNNING, SUCCESS, FAILURE = Status.RUNNING, Status.SUCCESS, Status.FAILURE
 
@@ -34,8 +37,6 @@ class ThresholdParallel(DigsiteControl):
     def __init__(
         self, name: str, children: list[Behaviour], success_count: int = -1, failure_count: int = 1
     ) -> None:
-        from trees.script_env import int_param
-
         super().__init__(name=name, children=children)
         self.success_count = int_param(success_count)  # int, or FromBlackboard (every tick)
         self.failure_count = int_param(failure_count)
@@ -47,8 +48,6 @@ class ThresholdParallel(DigsiteControl):
         self._done, self._successes, self._failures = set(), 0, 0
 
     def thresholds(self) -> tuple[int, int]:
-        from trees.script_env import resolve
-
         n = len(self.children)
         return (
             resolve_threshold(int(resolve(self.success_count)), n),
@@ -516,9 +515,7 @@ def switch_matches(variable: str, case: str, enums: dict[str, int]) -> bool:
 
 
 def _as_text(value: Any) -> str:
-    from trees.scripting import _to_std_string
-
-    return _to_std_string(value) if isinstance(value, int | float | str) else str(value)
+    return to_std_string(value) if isinstance(value, int | float | str) else str(value)
 
 
 class Switch(DigsiteControl):
@@ -534,9 +531,6 @@ class Switch(DigsiteControl):
         self.running = -1
 
     def _match(self) -> int:
-        from trees.ports import PortValueError
-        from trees.script_env import ENUMS, resolve
-
         try:
             variable = _as_text(resolve(self.variable)) if self.variable is not None else None
         except PortValueError:
@@ -590,8 +584,6 @@ class ParallelAll(DigsiteControl):
         self.completed, self.failures = set(), 0
 
     def decide(self) -> Decide:
-        from trees.script_env import resolve
-
         n = len(self.children)
         threshold = resolve_threshold(int(resolve(self.max_failures)), n)
         if n < threshold:
@@ -676,8 +668,6 @@ class TryCatch(DigsiteControl):
         return fail(self, f"{self.name}: {self._try_reason} (caught by '{catch.name}')")
 
     def stop(self, new_status: Status = INVALID) -> None:
-        from trees.script_env import resolve
-
         if (
             new_status == INVALID
             and self.status == RUNNING

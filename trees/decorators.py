@@ -7,14 +7,18 @@ instantly N times takes N ticks (0.1 s each at 10 Hz) and a tick is always bound
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Any
 
 from py_trees.common import Status
+
+from trees import entries
 
 from trees._base import Behaviour, Decide, DigsiteDecorator
 from trees.clock import Timed, reached
 from trees.reasons import fail, failure_reason
 from trees.script_env import int_now, int_param, resolve
+from trees.specs import convert_literal
 
 RUNNING, SUCCESS, FAILURE = Status.RUNNING, Status.SUCCESS, Status.FAILURE
 
@@ -276,8 +280,6 @@ class EntryUpdated(DigsiteDecorator):
 
     def decide(self) -> Decide:
         if not self.still_executing:
-            from trees import entries
-
             current = entries.sequence_id(self.entry_key)
             if current is None:
                 return self.if_not_updated
@@ -299,8 +301,6 @@ class EntryUpdated(DigsiteDecorator):
 
 def parse_queue(text: str, item_type: type) -> list[Any]:
     """BT.CPP's ``convertFromString<SharedQueue<T>>``: items separated by ``;``."""
-    from trees.specs import convert_literal
-
     parts = [p for p in text.split(";") if p != ""]
     return [convert_literal(p, item_type) for p in parts]
 
@@ -337,10 +337,6 @@ class Loop(DigsiteDecorator):
         self.child_running = False
 
     def _shared_queue(self) -> Any:
-        from collections import deque
-
-        from trees import entries
-
         key = self.queue.key
         if not entries.exists(key):
             return None
@@ -351,10 +347,6 @@ class Loop(DigsiteDecorator):
         return value
 
     def decide(self) -> Decide:
-        from collections import deque
-
-        from trees import entries
-
         popped = False
         if self.status != RUNNING:
             self.child_running = False

@@ -195,7 +195,7 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, str)
 
 
-def _to_std_string(v: Any) -> str:
+def to_std_string(v: Any) -> str:
     """Any::cast<std::string>: numbers as std::to_string prints them."""
     if isinstance(v, str):
         return v
@@ -368,7 +368,7 @@ class Binary(Expr):
             return lv + rv
         if self.op == ".." and (isinstance(lv, str) or isinstance(rv, str)):
             if (_is_number(lv) or isinstance(lv, str)) and (_is_number(rv) or isinstance(rv, str)):
-                return _to_std_string(lv) + _to_std_string(rv)
+                return to_std_string(lv) + to_std_string(rv)
         raise _Fail(
             f"Operation not permitted: {type(lv).__name__} {self.op} {type(rv).__name__}",
             self.offset,
@@ -516,7 +516,7 @@ class Assignment(Expr):
             return _convert_into(dst, result, _NO_ENUMS, key, self.offset)
         if isinstance(value, str):
             if self.op == "+=":
-                return _to_std_string(dst) + value
+                return to_std_string(dst) + value
             raise _Fail("Operator not supported for strings", self.offset)
         raise _Fail(f"operator [{self.op}] needs a number or a string", self.offset)
 

@@ -16,6 +16,7 @@ from base.errors import RegistryError, TreeFileError
 from trees._base import Behaviour
 from trees.binding import bind_ports, did_you_mean
 from trees.decorators import Scripted, SubTreeNode
+from trees.leaf import LeafStub
 from trees.nodes import (
     BUILTIN_LEAVES,
     SKIP_AWARE,

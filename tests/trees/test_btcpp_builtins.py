@@ -174,7 +174,7 @@ def test_parallel_all_waits_for_every_child(max_failures, last):
 
 
 def test_parallel_all_threshold_above_children_is_refused_at_load():
-    from executive.errors import TreeFileError
+    from base.errors import TreeFileError
 
     with pytest.raises(TreeFileError, match="could never fail"):
         load('<ParallelAll max_failures="3"><Step name="a" script="S"/></ParallelAll>')

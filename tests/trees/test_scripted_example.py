@@ -17,7 +17,7 @@ TASK = ROOT / "tests" / "executive" / "data" / "tiny_pile.yaml"  # the cheapest 
 
 def test_the_scripted_tree_validates():
     res = subprocess.run(
-        [sys.executable, "-m", "executive.cli", "trees", "validate", str(TREE)],
+        [sys.executable, "-m", "app.cli", "trees", "validate", str(TREE)],
         capture_output=True,
         text=True,
         timeout=120,
@@ -31,7 +31,7 @@ def test_the_scripted_tree_runs_a_pile_to_success(tmp_path):
         [
             sys.executable,
             "-m",
-            "executive.cli",
+            "app.cli",
             "run",
             str(TASK),
             "--tree",

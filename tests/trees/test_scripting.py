@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from executive.errors import TreeFileError
+from base.errors import TreeFileError
 from trees.scripting import (
     EMPTY,
     DictEnvironment,

@@ -13,7 +13,6 @@ from typing import Any
 from py_trees.common import Status
 
 from trees import entries
-
 from trees._base import Behaviour, Decide, DigsiteDecorator
 from trees.clock import Timed, reached
 from trees.reasons import fail, failure_reason
@@ -75,7 +74,9 @@ class Delay(Timed, DigsiteDecorator):
 
     def __init__(self, name: str, child: Behaviour, delay_msec: Any) -> None:
         super().__init__(name=name, child=child)
-        self.delay_param = int_param(delay_msec)  # an int, or FromBlackboard (read when the wait starts)
+        self.delay_param = int_param(
+            delay_msec
+        )  # an int, or FromBlackboard (read when the wait starts)
         self.delay_msec = int_now(delay_msec, 0)
         self._start_s = 0.0
         self._waited = False
@@ -268,9 +269,7 @@ class EntryUpdated(DigsiteDecorator):
 
     can_skip = True
 
-    def __init__(
-        self, name: str, child: Behaviour, bt_id: str, entry: str, entry_key: str
-    ) -> None:
+    def __init__(self, name: str, child: Behaviour, bt_id: str, entry: str, entry_key: str) -> None:
         super().__init__(name=name, child=child)
         self.bt_id = bt_id
         self.entry, self.entry_key = entry, entry_key
@@ -356,8 +355,10 @@ class Loop(DigsiteDecorator):
             if self.static is None:
                 self.current = self._shared_queue()
             if self.current:
-                item = self.current.popleft() if hasattr(self.current, "popleft") else (
-                    self.current.pop(0)
+                item = (
+                    self.current.popleft()
+                    if hasattr(self.current, "popleft")
+                    else (self.current.pop(0))
                 )
                 popped = True
                 if self.value_key is not None:
@@ -415,9 +416,7 @@ class Scripted(DigsiteDecorator):
             if self.status != RUNNING:
                 holds = script.run_bool(self.env)
                 if holds and attr != "_while":
-                    return {"_failureIf": FAILURE, "_successIf": SUCCESS, "_skipIf": INVALID}[
-                        attr
-                    ]
+                    return {"_failureIf": FAILURE, "_successIf": SUCCESS, "_skipIf": INVALID}[attr]
                 if not holds and attr == "_while":
                     return INVALID
             elif attr == "_while" and not script.run_bool(self.env):

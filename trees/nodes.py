@@ -142,7 +142,12 @@ def _int_port(name: str, default: int | None, description: str) -> PortSpec:
 def _at_least(port: str, lo: int, *, or_minus_one: bool = False) -> Check:
     def check(params: dict[str, Any], _n: int) -> str | None:
         value = params.get(port)
-        if value is None or isinstance(value, FromBlackboard) or value >= lo or (or_minus_one and value == -1):
+        if (
+            value is None
+            or isinstance(value, FromBlackboard)
+            or value >= lo
+            or (or_minus_one and value == -1)
+        ):
             return None
         return f"{port} must be >= {lo}" + (" or -1 (no limit)" if or_minus_one else "")
 
@@ -315,8 +320,11 @@ _NODES = [
 ]
 
 
-
 _STATUS = ("SUCCESS", "FAILURE", "SKIPPED", "RUNNING")
+
+
+def _context_only(name: str, children: list[Behaviour], params: dict[str, Any]) -> Behaviour:
+    raise RuntimeError(f"'{name}' reads scripts or keys: build it with build_ctx")
 
 
 def _str_port(name: str, description: str, *, required: bool = True, **kw: Any) -> PortSpec:
@@ -327,7 +335,7 @@ def _script_leaf(id_: str, kind: NodeKind, cls: Any, description: str) -> Standa
     return StandardNode(
         id_,
         kind,
-        lambda n, c, p: Behaviour(n),
+        _context_only,
         ports=(_str_port("code", "the script (BT.CPP's scripting language)"),),
         min_children=0,
         max_children=0,
@@ -354,12 +362,16 @@ def _switch(cases: int) -> StandardNode:
         f"Switch{cases}",
         "Control",
         lambda n, c, p: Switch(
-            n, c, f"Switch{cases}", p.get("variable"), [p.get(f"case_{i}") for i in range(1, cases + 1)]
+            n,
+            c,
+            f"Switch{cases}",
+            p.get("variable"),
+            [p.get(f"case_{i}") for i in range(1, cases + 1)],
         ),
         ports=ports,
         min_children=cases + 1,
         max_children=cases + 1,
-        description=f"tick the child of the case that matches 'variable'; the last is the default",
+        description="tick the child of the case that matches 'variable'; the last is the default",
     )
 
 
@@ -367,7 +379,7 @@ def _loop(id_: str, item_type: type) -> StandardNode:
     return StandardNode(
         id_,
         "Decorator",
-        lambda n, c, p: Behaviour(n),
+        _context_only,
         ports=(
             PortSpec("queue", "input", "any", description="items separated by ';', or {key}"),
             PortSpec(
@@ -395,12 +407,14 @@ def _entry_decorator(id_: str, description: str) -> StandardNode:
     return StandardNode(
         id_,
         "Decorator",
-        lambda n, c, p: Behaviour(n),
+        _context_only,
         ports=(PortSpec("entry", "input", "any", description="the entry to watch ({key} or key)"),),
         min_children=1,
         max_children=1,
         description=description,
-        build_ctx=lambda n, c, p, ctx: EntryUpdated(n, c[0], id_, ctx.raw["entry"], _entry_key(ctx)),
+        build_ctx=lambda n, c, p, ctx: EntryUpdated(
+            n, c[0], id_, ctx.raw["entry"], _entry_key(ctx)
+        ),
     )
 
 
@@ -416,13 +430,11 @@ def _parallel_all_check(params: dict[str, Any], n: int) -> str | None:
 
 _NODES += [
     _script_leaf("Script", "Action", ScriptNode, "run a script on the blackboard; SUCCESS"),
-    _script_leaf(
-        "ScriptCondition", "Condition", ScriptCondition, "SUCCESS if the script is true"
-    ),
+    _script_leaf("ScriptCondition", "Condition", ScriptCondition, "SUCCESS if the script is true"),
     StandardNode(
         "UnsetBlackboard",
         "Action",
-        lambda n, c, p: Behaviour(n),
+        _context_only,
         ports=(_str_port("key", "name of the entry to remove"),),
         min_children=0,
         max_children=0,
@@ -435,19 +447,21 @@ _NODES += [
     StandardNode(
         "WasEntryUpdated",
         "Action",
-        lambda n, c, p: Behaviour(n),
+        _context_only,
         ports=(PortSpec("entry", "input", "any", description="the entry to watch ({key} or key)"),),
         min_children=0,
         max_children=0,
         description="SUCCESS if the entry was written since the last tick of this node",
         build_ctx=lambda n, c, p, ctx: WasEntryUpdated(n, ctx.raw["entry"], _entry_key(ctx)),
     ),
-    _entry_decorator("SkipUnlessUpdated", "tick the child only if the entry was written, else skip"),
+    _entry_decorator(
+        "SkipUnlessUpdated", "tick the child only if the entry was written, else skip"
+    ),
     _entry_decorator("WaitValueUpdate", "RUNNING until the entry is written, then tick the child"),
     StandardNode(
         "Precondition",
         "Decorator",
-        lambda n, c, p: Behaviour(n),
+        _context_only,
         ports=(
             _str_port("if", "the condition (a script)"),
             PortSpec("else", "input", _STATUS, default="FAILURE", description="status if false"),
@@ -512,9 +526,7 @@ _NODES += [
         "RunOnce",
         lambda n, c, p: RunOnce(n, c, **p),
         "tick the child until it finishes once; then skip (or repeat its status)",
-        ports=(
-            PortSpec("then_skip", "input", bool, default=True, description="skip afterwards"),
-        ),
+        ports=(PortSpec("then_skip", "input", bool, default=True, description="skip afterwards"),),
     ),
     _loop("LoopInt", int),
     _loop("LoopDouble", float),
@@ -540,7 +552,13 @@ BUILTIN_LEAVES: dict[str, LeafSpec] = {
 
 UNSUPPORTED: dict[str, str] = {
     name: "not a BT.CPP 4.10 builtin (an old or optional name); digsite does not provide it"
-    for name in ("ReactiveParallel", "ManualSelector", "SubTreePlus", "SequenceStar", "FallbackStar")
+    for name in (
+        "ReactiveParallel",
+        "ManualSelector",
+        "SubTreePlus",
+        "SequenceStar",
+        "FallbackStar",
+    )
 }
 
 # Sequence-like and Fallback-like nodes whose BT.CPP-faithful class also steps over SKIPPED

@@ -112,7 +112,9 @@ class FromBlackboard:
         try:
             return check_value(value, self.type)
         except TypeError as exc:
-            raise PortValueError(f"{self.node}: parameter {self.text} ({self.key}): {exc}") from None
+            raise PortValueError(
+                f"{self.node}: parameter {self.text} ({self.key}): {exc}"
+            ) from None
 
 
 def resolve(value: Any) -> Any:

@@ -366,9 +366,9 @@ class Binary(Expr):
             return float(lb or rb) if self.op == "||" else float(lb and rb)
         if isinstance(lv, str) and isinstance(rv, str) and self.op in ("+", ".."):
             return lv + rv
-        if self.op == ".." and (isinstance(lv, str) or isinstance(rv, str)):
-            if (_is_number(lv) or isinstance(lv, str)) and (_is_number(rv) or isinstance(rv, str)):
-                return to_std_string(lv) + to_std_string(rv)
+        printable = all(_is_number(v) or isinstance(v, str) for v in (lv, rv))
+        if self.op == ".." and printable and (isinstance(lv, str) or isinstance(rv, str)):
+            return to_std_string(lv) + to_std_string(rv)
         raise _Fail(
             f"Operation not permitted: {type(lv).__name__} {self.op} {type(rv).__name__}",
             self.offset,
@@ -376,10 +376,7 @@ class Binary(Expr):
 
 
 def _compare(op: str, lv: Any, rv: Any) -> bool:
-    if isinstance(lv, float) and isinstance(rv, float):
-        same = abs(lv - rv) <= _EPS
-    else:
-        same = lv == rv
+    same = abs(lv - rv) <= _EPS if isinstance(lv, float) and isinstance(rv, float) else lv == rv
     if op == "==":
         return bool(same)
     if op == "!=":
@@ -543,7 +540,7 @@ def _off(meta: Any) -> int:
 
 
 @lark.v_args(meta=True)
-class _ToAst(lark.Transformer):  # type: ignore[type-arg]
+class _ToAst(lark.Transformer):
     def stmts(self, meta: Any, items: list[Expr]) -> list[Expr]:
         return list(items)
 
@@ -690,8 +687,10 @@ def parse_script(code: str, *, span: SourceSpan | None = None, field: str | None
             valid=_expected(set(exc.allowed or ())),
         ) from None
     except lark.exceptions.UnexpectedToken as exc:
-        at = exc.token.start_pos if exc.token.type != "$END" else len(code)
-        what = "end of script" if exc.token.type == "$END" else f"'{exc.token}'"
+        token: Any = getattr(exc, "token", None)
+        at_end = token is None or token.type == "$END"
+        at = len(code) if at_end else token.start_pos
+        what = "end of script" if at_end else f"'{token}'"
         raise ScriptError(
             f"unexpected {what} in script [{code}]",
             span=span,

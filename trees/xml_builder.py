@@ -332,7 +332,9 @@ class Builder:
             if spec.id in SKIP_AWARE and any(can_skip(c) for c in kids):
                 built = SKIP_AWARE[spec.id](name, kids)
             elif spec.build_ctx is not None:
-                ctx = BuildContext(scope, self.env(scope), dict(texts), lambda a: self.script(el, a))
+                ctx = BuildContext(
+                    scope, self.env(scope), dict(texts), lambda a: self.script(el, a)
+                )
                 built = spec.build_ctx(name, kids, values, ctx)
             else:
                 built = spec.build(name, kids, values)
@@ -422,7 +424,7 @@ class Builder:
         node.key_types = self.key_uses  # type: ignore[attr-defined]
         if is_pointer(text):
             self.doc.warnings.append(
-                f"{el.file}:{el.line}: SetBlackboard output_key=\"{text}\" is digsite's old form "
+                f'{el.file}:{el.line}: SetBlackboard output_key="{text}" is digsite\'s old form '
                 "(deprecated): BT.CPP reads output_key as the entry's name and refuses this "
                 f'tree; write output_key="{pointer_key(text, "output_key")}"'
             )

@@ -156,7 +156,9 @@ def test_async_sequence_and_async_fallback_yield_after_each_instant_child():
     assert transcript(seq, 2) == [("R", ["a:S"]), ("S", ["b:S"])]
     fb = '<AsyncFallback><Step name="a" script="F"/><Step name="b" script="S"/></AsyncFallback>'
     assert transcript(fb, 2) == [("R", ["a:F"]), ("S", ["b:S"])]
-    failing = '<AsyncSequence><Step name="a" script="S"/><Step name="b" script="F"/></AsyncSequence>'
+    failing = (
+        '<AsyncSequence><Step name="a" script="S"/><Step name="b" script="F"/></AsyncSequence>'
+    )
     assert transcript(failing, 3) == [("R", ["a:S"]), ("F", ["b:F"]), ("R", ["a:S"])]
 
 
@@ -251,7 +253,8 @@ def test_precondition():
     without ticking; once the child runs it is ticked to its end without checking again."""
     running = """<ReactiveSequence><RunOnce><Script code="n := 0"/></RunOnce>
                  <Script code="n += 1"/>
-                 <Precondition if="n == 1" else="FAILURE"><Step name="a" script="RS"/></Precondition>
+                 <Precondition if="n == 1" else="FAILURE">
+                   <Step name="a" script="RS"/></Precondition>
                  </ReactiveSequence>"""
     assert transcript(running, 3) == [("R", ["a:R"]), ("S", ["a:S"]), ("F", [])]
     skipped = """<Sequence><Precondition if="false" else="SKIPPED"><Step name="a" script="S"/>
@@ -304,7 +307,8 @@ def test_unset_entry_is_not_found_by_scripts():
     """After UnsetBlackboard the entry is gone: a script reading it throws 'Variable not found'
     (operators.hpp ExprName::evaluate)."""
     tree = load(
-        '<Sequence><Script code="x := 1"/><UnsetBlackboard key="x"/><Script code="y := x"/></Sequence>'
+        '<Sequence><Script code="x := 1"/><UnsetBlackboard key="x"/>'
+        '<Script code="y := x"/></Sequence>'
     )
     with pytest.raises(ScriptRuntimeError, match="Variable not found: x"):
         tree.root.tick_once()
@@ -316,7 +320,9 @@ def test_unset_entry_is_not_found_by_scripts():
 def test_skip_if_and_all_children_skipped():
     """checkPreConditions: _skipIf true while IDLE -> SKIPPED; sequence_node.cpp: a Sequence
     whose children were all skipped is SKIPPED itself."""
-    body = '<Sequence><Step name="a" script="S" _skipIf="true"/><Step name="b" script="S"/></Sequence>'
+    body = (
+        '<Sequence><Step name="a" script="S" _skipIf="true"/><Step name="b" script="S"/></Sequence>'
+    )
     assert transcript(body, 1) == [("S", ["b:S"])]
     alone = '<Sequence><Step name="a" script="S" _skipIf="1 &lt; 2"/></Sequence>'
     assert transcript(alone, 1) == [("K", [])]
@@ -344,7 +350,9 @@ def test_while_halts_a_running_node_and_on_halted_runs():
 
 
 def test_while_false_from_idle_skips():
-    body = '<Fallback><Step name="a" script="S" _while="false"/><Step name="b" script="F"/></Fallback>'
+    body = (
+        '<Fallback><Step name="a" script="S" _while="false"/><Step name="b" script="F"/></Fallback>'
+    )
     assert transcript(body, 1) == [("F", ["b:F"])]
 
 
@@ -386,3 +394,32 @@ def test_a_parameter_nobody_wrote_is_a_clear_error():
     tree = load('<Repeat num_cycles="{n}"><Step name="a" script="S"/></Repeat>')
     with pytest.raises(PortValueError, match="has not been written"):
         tree.root.tick_once()
+
+
+def test_every_new_node_exports_back_to_the_same_tree():
+    """describe() names each node in BT.CPP terms: load -> export -> load keeps the tree."""
+    from trees.xml_export import export_xml, tree_signature
+
+    body = """<Sequence>
+      <Switch2 variable="{v}" case_1="a" case_2="b">
+        <AlwaysSuccess/><AlwaysSuccess/><AlwaysFailure/></Switch2>
+      <LoopInt queue="1;2" value="{x}"><AlwaysSuccess _skipIf="x == 2"/></LoopInt>
+      <TryCatch><AlwaysSuccess/><AlwaysFailure/></TryCatch>
+      <ParallelAll max_failures="{m}"><AlwaysSuccess/></ParallelAll>
+      <Repeat num_cycles="{n}"><AlwaysSuccess/></Repeat>
+      <Precondition if="a" else="SKIPPED"><AlwaysSuccess/></Precondition>
+      <IfThenElse><ScriptCondition code="x &gt; 1"/><Script code="y := 2"/></IfThenElse>
+      <WhileDoElse><AlwaysSuccess/><AlwaysSuccess/><AlwaysFailure/></WhileDoElse>
+      <SequenceWithMemory><AlwaysSuccess/></SequenceWithMemory>
+      <AsyncSequence><AlwaysSuccess/></AsyncSequence><AsyncFallback><AlwaysFailure/></AsyncFallback>
+      <WasEntryUpdated entry="x"/>
+      <SkipUnlessUpdated entry="{x}"><AlwaysSuccess/></SkipUnlessUpdated>
+      <WaitValueUpdate entry="x"><AlwaysSuccess/></WaitValueUpdate>
+      <UnsetBlackboard key="x"/><RunOnce then_skip="false"><AlwaysSuccess/></RunOnce>
+      <SetBlackboard value="1" output_key="k" _post="z := 1"/>
+    </Sequence>"""
+    tree = load(body)
+    text = export_xml(tree.root)
+    again = parse_tree_text(text, REG, file="exported.xml")
+    assert tree_signature(again.root) == tree_signature(tree.root)
+    assert '<AlwaysSuccess _skipIf="x == 2"/>' in text and 'output_key="k"' in text

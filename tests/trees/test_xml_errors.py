@@ -86,7 +86,7 @@ CASES = {
         "a name",
     ),
     "unsupported node": (
-        tree('<ManualSelector><AlwaysSuccess/></ManualSelector>'),
+        tree("<ManualSelector><AlwaysSuccess/></ManualSelector>"),
         3,
         "not a BT.CPP 4.10 builtin",
         "standard nodes:",

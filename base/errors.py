@@ -78,7 +78,7 @@ class TreeFileErrors(TreeFileError):
         )
 
     def __str__(self) -> str:
-        return "\n".join(InputError.__str__(e) for e in self.errors)
+        return "\n".join(str(e) for e in self.errors)  # ScriptError adds its column
 
 
 class RegistryError(DigsiteError):

@@ -331,11 +331,11 @@ class Builder:
         try:
             if spec.id in SKIP_AWARE and any(can_skip(c) for c in kids):
                 built = SKIP_AWARE[spec.id](name, kids)
-            elif spec.build_ctx is not None:
+            elif (build_ctx := getattr(spec, "build_ctx", None)) is not None:  # controls: none
                 ctx = BuildContext(
                     scope, self.env(scope), dict(texts), lambda a: self.script(el, a)
                 )
-                built = spec.build_ctx(name, kids, values, ctx)
+                built = build_ctx(name, kids, values, ctx)
             else:
                 built = spec.build(name, kids, values)
         except ScriptError as exc:
@@ -356,7 +356,7 @@ class Builder:
             if port_name in out or not isinstance(binding, BlackboardKey):
                 continue
             text = el.attrs.get(port_name, "")
-            if port_name in spec.literal_ports:
+            if port_name in getattr(spec, "literal_ports", ()):
                 self.error(
                     el,
                     f"{spec.id}.{port_name}={text} must be written in the tree file, not read "

@@ -140,3 +140,15 @@ def test_runtime_error_in_a_tree_names_the_attribute():
         tree.root.tick_once()
     assert str(info.value).startswith("inline.xml:1:") and "_skipIf" in str(info.value)
     assert "Variable not found: missing" in str(info.value)
+
+
+def test_several_script_errors_are_reported_together_with_columns():
+    text = (
+        '<root BTCPP_format="4">\n<BehaviorTree ID="T">\n<Sequence>\n<Script code="a :="/>\n'
+        '<AlwaysSuccess _skipIf="x $"/>\n</Sequence>\n</BehaviorTree>\n</root>\n'
+    )
+    with pytest.raises(TreeFileError) as info:
+        parse_tree_text(text, file="two.xml")
+    lines = str(info.value).splitlines()
+    assert lines[0].startswith("two.xml:4:19: code: unexpected end of script"), lines
+    assert lines[1].startswith("two.xml:5:27: _skipIf: unexpected character '$'"), lines

@@ -16,6 +16,7 @@ from trees.script_env import ENUMS, int_param, resolve
 from trees.scripting import to_std_string
 
 RUNNING, SUCCESS, FAILURE = Status.RUNNING, Status.SUCCESS, Status.FAILURE
+INVALID = Status.INVALID  # a child's BT.CPP SKIPPED (it was not run)
 
 
 def resolve_threshold(count: int, n_children: int) -> int:
@@ -57,6 +58,8 @@ class ThresholdParallel(DigsiteControl):
     def decide(self) -> Decide:
         need_s, need_f = self.thresholds()
         n = len(self.children)
+        skipped = 0  # BT.CPP (parallel_node.cpp): SKIPPED children count towards "all" (-1)
+        counts_skips = int(resolve(self.success_count)) < 0
         for i, child in enumerate(self.children):
             if i in self._done:
                 continue
@@ -67,13 +70,15 @@ class ThresholdParallel(DigsiteControl):
             elif status == FAILURE:
                 self._done.add(i)
                 self._failures += 1
-            if self._successes >= need_s:
+            elif status == INVALID:
+                skipped += 1
+            if self._successes >= need_s or (counts_skips and self._successes + skipped >= need_s):
                 stop_running(self.children)
                 return SUCCESS
             if n - self._failures < need_s or self._failures >= need_f:
                 stop_running(self.children)
                 return self._fail(need_s)
-        return RUNNING
+        return INVALID if skipped == n else RUNNING
 
     def _fail(self, need_s: int) -> Status:
         failed = [c for c in self.children if c.status == FAILURE]
@@ -285,9 +290,6 @@ class RepeatUntil(DigsiteControl):
 
     def bt_params(self) -> dict[str, Any]:
         return {"max_cycles": self.max_cycles}
-
-
-INVALID = Status.INVALID  # a child's BT.CPP SKIPPED (it was not run)
 
 
 def halt(child: Behaviour) -> None:

@@ -423,3 +423,16 @@ def test_every_new_node_exports_back_to_the_same_tree():
     again = parse_tree_text(text, REG, file="exported.xml")
     assert tree_signature(again.root) == tree_signature(tree.root)
     assert '<AlwaysSuccess _skipIf="x == 2"/>' in text and 'output_key="k"' in text
+
+
+def test_parallel_counts_skipped_children_towards_all():
+    """controls/parallel_node.cpp ParallelNode::tick: with a negative success_count a SKIPPED
+    child counts as done (even a lone skipped child gives SUCCESS); with a positive one, every
+    child skipped makes the Parallel SKIPPED."""
+    body = """<Parallel success_count="-1" failure_count="1">
+              <Step name="a" script="RS"/><Step name="b" script="S" _skipIf="true"/></Parallel>"""
+    assert transcript(body, 2) == [("R", ["a:R"]), ("S", ["a:S"])]
+    alone = '<Parallel><Step name="a" script="S" _skipIf="true"/></Parallel>'
+    assert transcript(alone, 1) == [("S", [])]
+    counted = alone.replace("<Parallel>", '<Parallel success_count="1">')
+    assert transcript(counted, 1) == [("K", [])]

@@ -13,6 +13,7 @@ from pathlib import Path
 from py_trees.common import Status
 
 from trees._base import Behaviour
+from trees.decorators import Scripted
 from trees.nodes import describe
 from trees.reasons import failure_reason
 
@@ -58,7 +59,9 @@ def label(node: Behaviour) -> tuple[str, str]:
 
 def _items(node: Behaviour) -> _Item:
     kind, text = label(node)
-    return _Item(node, kind, text, [_items(c) for c in node.children])
+    # a node with pre/post-condition scripts is drawn as the node, its scripts as attributes
+    kids = node.decorated.children if isinstance(node, Scripted) else node.children
+    return _Item(node, kind, text, [_items(c) for c in kids])
 
 
 def ascii_tree(root: Behaviour, *, show_status: bool = False) -> str:
@@ -70,7 +73,7 @@ def ascii_tree(root: Behaviour, *, show_status: bool = False) -> str:
         if show_status and item.node.status != Status.INVALID:
             text += f" {_MARK[item.node.status]}"
             reason = failure_reason(item.node) if item.node.status == Status.FAILURE else None
-            if reason and not item.node.children:
+            if reason and not item.children:
                 text += f" {reason}"
         lines.append(prefix + tail + text)
         child_prefix = prefix + ("    " if tail == "└── " else "│   " if tail else "")

@@ -127,9 +127,7 @@ BTCPP_REFUSES = {
     "tests/trees/include_self.xml": "include cycle",
 }
 # What BT.CPP accepts and digsite refuses today, with the reason (see the report / docs).
-DIGSITE_REFUSES = {
-    "examples/test_files/subtrees/Talk.xml": "SequenceWithMemory",  # builtin not mapped yet
-}
+DIGSITE_REFUSES: dict[str, str] = {}  # Talk.xml (SequenceWithMemory) loads since the script branch
 BTCPP_FILES = sorted(
     p.relative_to(BTCPP).as_posix() for p in BTCPP.rglob("*.xml") if p.name != "dummy_nodes.xml"
 )
@@ -152,4 +150,4 @@ def test_btcpp_share_accepted():
     """Of the files BT.CPP accepts, digsite accepts all but DIGSITE_REFUSES."""
     accepted_by_btcpp = [n for n in BTCPP_FILES if n not in BTCPP_REFUSES]
     assert len(accepted_by_btcpp) == 12
-    assert len([n for n in accepted_by_btcpp if n not in DIGSITE_REFUSES]) == 11
+    assert len([n for n in accepted_by_btcpp if n not in DIGSITE_REFUSES]) == 12

@@ -149,6 +149,11 @@ def check_value(value: Any, port_type: PortType) -> Any:
             raise TypeError(f"{exc} (expected {_valid_text(port_type)})") from None
     if port_type is float and isinstance(value, int | float) and not isinstance(value, bool):
         return float(value)
+    # BT.CPP casts numbers that fit (scripts compute in double): 2.0 reads as int 2, 0/1 as bool
+    if port_type is int and isinstance(value, float) and value.is_integer():
+        return int(value)
+    if port_type is bool and isinstance(value, int | float) and value in (0, 1):
+        return bool(value)
     if port_type is int and isinstance(value, int) and not isinstance(value, bool):
         return value
     if (port_type is str or port_type is bool) and isinstance(value, port_type):
@@ -171,8 +176,6 @@ class PortSpec:
 
     ``default`` is a typed value, or a ``"{key}"`` string meaning "bound to this blackboard key
     unless the tree file binds it". A port with a default never has to be written in the file.
-    ``names_entry``: a literal written on the port is the *name* of the blackboard entry it is
-    bound to (BT.CPP's ``SetBlackboard output_key="name"``), as if written ``{name}``.
     """
 
     name: str
@@ -181,7 +184,6 @@ class PortSpec:
     default: Any = None
     required: bool = True
     description: str = ""
-    names_entry: bool = False
 
     def __post_init__(self) -> None:
         if not IDENTIFIER.match(self.name) or self.name in RESERVED_ATTRIBUTES:

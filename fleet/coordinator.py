@@ -17,19 +17,19 @@ import math
 from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 from fleet.dispatch import (
-    RATE_POLICIES,
     DispatchState,
-    DumpCapacity,
     DumpView,
-    LoaderCapacity,
+    Forecast,
     LoaderView,
     Policy,
+    PolicySpec,
+    TruckForecast,
+    check_knobs,
     earliest_dump,
-    get_policy,
-    solve_haul_rates,
+    get_spec,
 )
 from fleet.distributions import rng_for
 from fleet.loading import (
@@ -40,7 +40,9 @@ from fleet.loading import (
     SpottedHook,
     bed_at,
     expected_passes,
+    plan_pass_bank_m3,
 )
+from fleet.rates import DumpCapacity, LoaderCapacity, RateProblem
 from fleet.schedule import (
     CycleRecord,
     CycleStatus,
@@ -62,6 +64,18 @@ from fleet.travel import (
 )
 
 DRIVING = (TruckPhase.TO_LOADER, TruckPhase.TO_STAND, TruckPhase.HAULING)
+
+
+class RecordSink(Protocol):
+    """Where a long run's records go as they are final, instead of into the schedule: a
+    complete cycle once its truck is loaded again (its return can no longer change), each pass,
+    each event."""
+
+    def cycle(self, record: CycleRecord) -> None: ...
+
+    def pass_(self, record: PassRecord) -> None: ...
+
+    def event(self, event: FleetEvent) -> None: ...
 
 
 @dataclass
@@ -104,7 +118,7 @@ class _TruckRun:
 class _LoaderRun:
     exc: Excavator
     loader: Loader
-    load_time_s: float  # expected stand time per truck: exchange + loading
+    load_s: dict[str, float]  # expected stand time per truck type: exchange + loading
     available: bool = True
     finished: bool = False  # its material is all loaded: out for good
     remaining_bank_m3: float = math.inf
@@ -136,8 +150,10 @@ class Coordinator:
         on_spotted: SpottedHook | None = None,
         mode: str = "schedule",
         dispatch_cycle_s: float = 0.0,
+        sink: RecordSink | None = None,
     ) -> None:
         self.site = site
+        self.sink = sink  # given: records stream to it instead of piling up (long runs)
         self.travel = travel
         name = (
             policy
@@ -145,8 +161,16 @@ class Coordinator:
             else (site.dispatch.policy if policy is None else getattr(policy, "__name__", "custom"))
         )
         self.policy_name = name
-        self.policy = get_policy(name) if policy is None or isinstance(policy, str) else policy
-        self.knobs = dict(policy_knobs or {})
+        self.spec = (
+            get_spec(name)
+            if policy is None or isinstance(policy, str)
+            else PolicySpec(name, policy, "a policy passed in by the caller")
+        )
+        self.policy = self.spec.fn()
+        self.knobs = check_knobs(self.spec, dict(policy_knobs or {}))
+        self._rate_solver = self.spec.rate_solver()
+        self._rng = rng_for(site.seed, "dispatch")
+        self._payload_t: dict[tuple[str, str], float] = {}
         self.on_spotted = on_spotted
         self.mode = mode
         self.dispatch_cycle_s = dispatch_cycle_s
@@ -159,7 +183,7 @@ class Coordinator:
         missing = [e.id for e in site.loaders if e.id not in loaders]
         if missing:
             raise ValueError(f"no Loader for excavator(s) {missing}")
-        self.loaders = {e.id: _LoaderRun(e, loaders[e.id], 0.0) for e in site.loaders}
+        self.loaders = {e.id: _LoaderRun(e, loaders[e.id], {}) for e in site.loaders}
         for lr in self.loaders.values():
             m = lr.exc.loading.material_bank_m3  # type: ignore[union-attr]
             lr.remaining_bank_m3 = math.inf if m is None else m
@@ -185,12 +209,16 @@ class Coordinator:
         self.now_s = t_s
         self.travel.start(t_s)
         for lr in self.loaders.values():
-            lr.load_time_s = self._expected_load_time(lr)
+            for tt in self._types():
+                lr.load_s[tt] = self._expected_load_time(lr, tt)
+                self._payload_t[(tt, lr.exc.id)] = self._expected_payload(lr, tt)
         for t in self.site.trucks:
             self._push(t_s + t.depart_s, "leave_park", t.id)
         for i, fault in enumerate(self.site.faults):
             self._push(t_s + fault.at_s, "fault", i)
         self._solve_rates(t_s)
+        if self._rate_solver is not None and self.spec.resolve_every_s:
+            self._push(t_s + self.spec.resolve_every_s, "resolve", None)
 
     def next_event_s(self) -> float:
         own = self._heap[0][0] if self._heap else math.inf
@@ -254,7 +282,11 @@ class Coordinator:
         heapq.heappush(self._heap, (t_s, self._seq, kind, arg))
 
     def _event(self, t_s: float, kind: str, subject: str, detail: str = "") -> None:
-        self._events.append(FleetEvent(t_s, kind, subject, detail))
+        ev = FleetEvent(t_s, kind, subject, detail)
+        if self.sink is not None:
+            self.sink.event(ev)
+        else:
+            self._events.append(ev)
 
     # -- dispatch ----------------------------------------------------------------------------
     def _on_leave_park(self, truck_id: str, t_s: float) -> None:
@@ -316,7 +348,7 @@ class Coordinator:
                     lr.stand is not None,
                     len(lr.en_route),
                     self._free_at(lr, t_s),
-                    lr.load_time_s,
+                    lr.load_s[run.truck.type.name],
                     eta,
                 )
             )
@@ -329,18 +361,99 @@ class Coordinator:
             dict(self._rates),
             dict(self._sent),
             self._solved_at,
+            run.truck.type.name,
+            self._rng,
+            self._forecast(run, t_s) if self.spec.forecast else None,
         )
 
     def _free_at(self, lr: _LoaderRun, t_s: float) -> float:
+        finishes = self._finishes(lr, t_s)
+        return finishes[-1][1] if finishes else t_s
+
+    def _finishes(self, lr: _LoaderRun, t_s: float) -> list[tuple[str, float]]:
+        """The loading queue played forward (FIFO, expected stand times of each truck's type):
+        the truck on the stand, those queued, then those on the way in arrival order."""
+        out: list[tuple[str, float]] = []
         free = t_s
         if lr.stand is not None:
-            row = self.trucks[lr.stand].row
+            run = self.trucks[lr.stand]
+            row = run.row
             start = row.spot_start_s if row and row.spot_start_s is not None else t_s
-            free = max(t_s, start + lr.load_time_s)
-        free += lr.load_time_s * len(lr.queue)
-        for eta in sorted(lr.en_route.values()):
-            free = max(free, eta) + lr.load_time_s
-        return free
+            free = max(t_s, start + lr.load_s[run.truck.type.name])
+            out.append((lr.stand, free))
+        for tid in lr.queue:
+            free += lr.load_s[self.trucks[tid].truck.type.name]
+            out.append((tid, free))
+        for tid, eta in sorted(lr.en_route.items(), key=lambda kv: (kv[1], kv[0])):
+            free = max(free, eta) + lr.load_s[self.trucks[tid].truck.type.name]
+            out.append((tid, free))
+        return out
+
+    # -- the look-ahead's forecast -------------------------------------------------------------
+    def _types(self) -> list[str]:
+        return sorted({t.type.name for t in self.site.trucks})
+
+    def _type_truck(self, type_name: str) -> str:
+        return next(t.id for t in self.site.trucks if t.type.name == type_name)
+
+    def _forecast(self, asking: _TruckRun, t_s: float) -> Forecast:
+        load_s, haul, back = {}, {}, {}
+        for tt in self._types():
+            tid = self._type_truck(tt)
+            for lid, lr in sorted(self.loaders.items()):
+                assert lr.exc.loading is not None
+                load_s[(tt, lid)] = lr.load_s[tt]
+                stand = Place(PlaceKind.STAND, lid)
+                for d in lr.exc.loading.dumps:
+                    dest = Place(PlaceKind.DUMP, d)
+                    haul[(tt, lid, d)] = self.travel.estimate_s(tid, stand, dest, loaded=True)
+                for d in self.dumps:
+                    back[(tt, d, lid)] = self.travel.estimate_s(
+                        tid, Place(PlaceKind.DUMP, d), Place(PlaceKind.STAGING, lid), loaded=False
+                    )
+        steps: list[TruckForecast] = []
+        for lid, lr in sorted(self.loaders.items()):
+            for tid, finish in self._finishes(lr, t_s):
+                if tid != asking.truck.id and not self.trucks[tid].broken:
+                    tt = self.trucks[tid].truck.type.name
+                    steps.append(TruckForecast(tid, tt, finish, lid, True))
+        slots = {}
+        for d, dr in sorted(self.dumps.items()):
+            ends, slots[d] = self._dump_ends(dr, t_s)
+            for tid, end in ends:
+                if not self.trucks[tid].broken:
+                    steps.append(
+                        TruckForecast(tid, self.trucks[tid].truck.type.name, end, d, False)
+                    )
+        steps.sort(key=lambda a: (a.t_s, a.truck_id))
+        return Forecast(
+            tuple(steps),
+            load_s,
+            dict(self._payload_t),
+            haul,
+            back,
+            {d: dr.dump.duration.mean for d, dr in self.dumps.items()},
+            slots,
+            {lid: lr.exc.loading.dumps for lid, lr in self.loaders.items()},  # type: ignore[union-attr]
+        )
+
+    def _dump_ends(
+        self, dr: _DumpRun, t_s: float
+    ) -> tuple[list[tuple[str, float]], tuple[float, ...]]:
+        """A dump played forward (FIFO, mean durations): when each truck bound there finishes
+        dumping, and when its slots free after them."""
+        mean = dr.dump.duration.mean
+        ends = sorted((end, tid) for tid, end in dr.dumping.items())
+        slots = sorted([max(e, t_s) for e, _ in ends] + [t_s] * (dr.dump.capacity - len(ends)))
+        out = [(tid, e) for e, tid in ends]
+        ahead = [(t_s, tid) for tid in dr.queue]
+        ahead += sorted((max(eta, t_s), tid) for tid, eta in dr.en_route.items())
+        for eta, tid in ahead:
+            start = max(slots[0], eta)
+            slots[0] = start + mean
+            out.append((tid, slots[0]))
+            slots.sort()
+        return out, tuple(slots)
 
     # -- arrivals ----------------------------------------------------------------------------
     def _arrived(self, truck_id: str, place: Place, t_s: float) -> None:
@@ -417,12 +530,14 @@ class Coordinator:
         assert run.row is not None and lr.exc.loading is not None
         tonnes = self.site.soil.tonnes(p.bank_m3)
         row = run.row
-        self._last_row.pop(p.truck_id, None)  # loaded: no reassignment can move its return now
+        last = self._last_row.pop(p.truck_id, None)  # loaded: nothing can move its return now
+        if last is not None and self.sink is not None:
+            self.sink.cycle(self._freeze(run, last, CycleStatus.COMPLETE))
         row.passes += 1
         row.payload_t += tonnes
         row.bank_m3 += p.bank_m3
         self.loaded_t += tonnes
-        self._passes.append(
+        (self.sink.pass_ if self.sink is not None else self._passes.append)(
             PassRecord(
                 lr.exc.id,
                 p.truck_id,
@@ -551,7 +666,8 @@ class Coordinator:
         assert row is not None
         row.dump_end_s = t_s
         self.delivered_t += row.payload_t
-        self._done.append((run, row))
+        if self.sink is None:
+            self._done.append((run, row))
         self._last_row[truck_id] = row
         run.row = _Row(row.cycle + 1, t_s)
         self._dispatch(run, t_s)
@@ -666,13 +782,25 @@ class Coordinator:
         self._event(ev.t_s, ev.kind, ev.truck_id or "", ev.detail)
 
     # -- the LP ------------------------------------------------------------------------------
-    def _expected_load_time(self, lr: _LoaderRun) -> float:
+    def _full_pass_bank_m3(self, lr: _LoaderRun) -> float:
         lo = lr.exc.loading
         assert lo is not None
-        truck = self.site.trucks[0]
+        return lr.exc.bucket_heaped_m3 * lo.bucket_fill.mean / (1.0 + self.site.soil.swell)
+
+    def _expected_payload(self, lr: _LoaderRun, type_name: str) -> float:
+        limits = self.trucks[self._type_truck(type_name)].limits
+        full, payload = self._full_pass_bank_m3(lr), 0.0
+        for _ in range(expected_passes(limits, full, self.site.soil)):
+            bank = plan_pass_bank_m3(payload, limits, full, self.site.soil)
+            payload += self.site.soil.tonnes(bank)
+        return payload
+
+    def _expected_load_time(self, lr: _LoaderRun, type_name: str) -> float:
+        lo = lr.exc.loading
+        assert lo is not None
+        truck = self.site.truck(self._type_truck(type_name))
         run = self.trucks[truck.id]
-        full = lr.exc.bucket_heaped_m3 * lo.bucket_fill.mean / (1.0 + self.site.soil.swell)
-        passes = expected_passes(run.limits, full, self.site.soil)
+        passes = expected_passes(run.limits, self._full_pass_bank_m3(lr), self.site.soil)
         drive = self.travel.estimate_s(
             truck.id,
             Place(PlaceKind.STAGING, lr.exc.id),
@@ -681,12 +809,21 @@ class Coordinator:
         )
         return drive + lo.spot_time_s + lo.first_pass_delay_s + passes * lo.pass_cycle.mean
 
+    def _on_resolve(self, _arg: Any, t_s: float) -> None:
+        self._solve_rates(t_s)
+        assert self.spec.resolve_every_s
+        self._push(t_s + self.spec.resolve_every_s, "resolve", None)
+
+    def _fleet_load_time(self, lr: _LoaderRun) -> float:
+        """Stand time of the fleet's average truck (the rates model one truck type)."""
+        return sum(lr.load_s[t.type.name] for t in self.site.trucks) / len(self.site.trucks)
+
     def _solve_rates(self, t_s: float) -> None:
-        if self.policy_name not in RATE_POLICIES:
+        if self._rate_solver is None:
             return
         truck = self.site.trucks[0].id
         caps = [
-            LoaderCapacity(i, lr.load_time_s, lr.exc.loading.dumps, lr.available)  # type: ignore[union-attr]
+            LoaderCapacity(i, self._fleet_load_time(lr), lr.exc.loading.dumps, lr.available)  # type: ignore[union-attr]
             for i, lr in sorted(self.loaders.items())
         ]
         dumps = [DumpCapacity(d.id, d.duration.mean, d.capacity) for d in self.site.dumps]
@@ -705,14 +842,14 @@ class Coordinator:
             for c in caps
         }
         working = sum(1 for r in self.trucks.values() if not r.broken)
-        rates = solve_haul_rates(caps, dumps, haul, back, working)
-        self._rates = {c.id: rates.loader_per_h(c.id) for c in caps}
-        self._dump_rates = {c.id: rates.dump_per_h(c.id) for c in caps}
+        problem = RateProblem(tuple(caps), tuple(dumps), haul, back, working)
+        rates = self._rate_solver(problem, **self.spec.rate_knobs)
+        self._rates = dict(rates.loader_per_h)
+        self._dump_rates = {k: dict(v) for k, v in rates.dump_per_h.items()}
         self._sent = {}
         self._dump_sent = {}
         self._solved_at = t_s
-        detail = ", ".join(f"{k} {v:.1f}/h" for k, v in self._rates.items())
-        self._event(t_s, "lp_rates", "dispatch", f"{detail}; {rates.trucks_used:.1f} trucks busy")
+        self._event(t_s, "lp_rates", "dispatch", rates.detail)
 
     def truck_poses(self, t_s: float | None = None) -> dict[str, Any]:
         """Each truck's pose (``Pose2D``, map frame) and phase, for telemetry (MAVLink): from
@@ -732,6 +869,11 @@ class Coordinator:
         """The schedule so far: complete cycles, then every truck's open cycle, and finals."""
         end = self.now_s if t_s is None else t_s
         rows = [self._freeze(run, row, CycleStatus.COMPLETE) for run, row in self._done]
+        if self.sink is not None:  # the cycles not streamed yet: dumped, not loaded since
+            rows = [
+                self._freeze(self.trucks[tid], row, CycleStatus.COMPLETE)
+                for tid, row in sorted(self._last_row.items())
+            ]
         finals = []
         for tid in sorted(self.trucks):
             run = self.trucks[tid]

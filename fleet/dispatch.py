@@ -3,27 +3,34 @@
 Each policy is a free function ``policy(state, *, knobs...) -> excavator id | None`` over a frozen
 ``DispatchState`` snapshot the coordinator builds (networkx style: strategies are callables,
 knobs keyword-only). ``None`` means no excavator can take the truck now; the coordinator parks
-it and asks again when one can. ``POLICIES`` maps the ``--policy`` names to the functions.
+it and asks again when one can.
 
-``lp_guided`` follows target haul rates from ``solve_haul_rates``, a linear programme (cvxpy,
-HiGHS) over loader capacity, dump capacity and the fleet's truck-hours; the online choice sends
-each truck to the excavator furthest behind its target rate (openmines' LP-guided dispatcher
-and White & Olson's DISPATCH work this way).
+Policies are registered as ``PolicySpec`` entries (Gymnasium style: ``"module:function"``
+strings keep heavy modules lazy). A spec declares what the coordinator must give it: target
+rates from a ``rates`` solver (``fleet.rates``: the flow LP or the queue-aware allocation),
+re-solved on breakdowns and repairs and every ``resolve_every_s``; a ``forecast`` of the other
+trucks' next requests (the look-ahead). ``check_knobs`` is the one argument check every policy
+gets. Third-party packages add policies through the entry-point group
+``digsite.dispatch_policies`` (``base.registry``: each entry point is a function that registers
+its ``PolicySpec``s with the registry it is given).
 """
 
 from __future__ import annotations
 
-import contextlib
 import difflib
-import math
-import os
-import sys
-from collections.abc import Callable, Iterator, Mapping, Sequence
+import importlib
+import inspect
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from base.errors import InputError, PlanningError
+from base.errors import InputError
+from base.registry import Registry
+from fleet.rates import flow_rates, queue_rates
+
+ENTRY_POINT_GROUP = "digsite.dispatch_policies"
 
 
 @dataclass(frozen=True)
@@ -54,6 +61,9 @@ class DispatchState:
     rates_per_h: Mapping[str, float] = field(default_factory=dict)  # LP targets
     sent_since_solve: Mapping[str, int] = field(default_factory=dict)
     solved_at_s: float = 0.0
+    truck_type: str = ""
+    rng: np.random.Generator | None = field(default=None, compare=False)
+    forecast: Forecast | None = None  # for policies whose spec asks for one
 
     def available(self) -> tuple[LoaderView, ...]:
         return tuple(v for v in self.loaders if v.available)
@@ -127,26 +137,284 @@ def lp_guided(state: DispatchState, *, fallback: Policy = least_truck_wait) -> s
     return _pick(views, lambda v: (-round(deficit(v), 9), v.eta_s))
 
 
-POLICIES: dict[str, Policy] = {
-    "fixed": fixed,
-    "shortest_queue": shortest_queue,
-    "least_truck_wait": least_truck_wait,
-    "least_hang": least_hang,
-    "lp_guided": lp_guided,
-}
-RATE_POLICIES = frozenset({"lp_guided"})
+def random_loader(state: DispatchState) -> str | None:
+    """Any available excavator, uniformly (openmines' ``RandomDispatcher``): the floor a
+    policy must beat."""
+    views = state.available()
+    if not views:
+        return None
+    rng = state.rng if state.rng is not None else np.random.default_rng(0)
+    return views[int(rng.integers(len(views)))].id
+
+
+def nearest(state: DispatchState) -> str | None:
+    """The excavator the truck reaches first, queues ignored (openmines' ``NearestDispatcher``)."""
+    return _pick(state.available(), lambda v: (v.eta_s,))
+
+
+def shortest_trip(state: DispatchState) -> str | None:
+    """The earliest start of loading: driving plus expected wait (openmines'
+    ``ShortestTripDispatcher``; ``least_truck_wait(include_travel=True)``)."""
+    return least_truck_wait(state, include_travel=True)
+
+
+def sptf(state: DispatchState) -> str | None:
+    """Shortest processing time first (openmines' ``SPTFDispatcher``): the least work already
+    committed at the excavator (its backlog) plus this truck's own stand time there; the drive
+    is ignored but breaks ties."""
+    return _pick(
+        state.available(),
+        lambda v: (max(v.free_at_s - state.t_s, 0.0) + v.load_time_s, v.eta_s),
+    )
+
+
+def lp_queue(state: DispatchState, *, bias: float = 0.3) -> str | None:
+    """Earliest finish of loading (drive + wait + stand time), discounted by ``bias`` at the
+    excavator furthest behind its queue-aware target rate (``fleet.rates.queue_rates``),
+    openmines' ``LPDispatcher`` scoring; without rates, plain earliest finish."""
+    views = state.available()
+    if not views:
+        return None
+    due = [v for v in views if state.rates_per_h.get(v.id, 0.0) > 1e-9]
+    favoured = None
+    if due:
+
+        def deficit(v: LoaderView) -> float:
+            rate = state.rates_per_h[v.id] / 3600.0
+            return rate * (state.arrival_s(v) - state.solved_at_s) - state.sent_since_solve.get(
+                v.id, 0
+            )
+
+        favoured = _pick(due, lambda v: (-round(deficit(v), 9), v.eta_s))
+
+    def score(v: LoaderView) -> float:
+        finish = v.eta_s + state.wait_s(v) + v.load_time_s
+        return finish * (1.0 - bias) if v.id == favoured else finish
+
+    return _pick(views, lambda v: (round(score(v), 9), v.eta_s))
+
+
+# -- the registry --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TruckForecast:
+    """The next thing another truck will do: finish loading at an excavator (``loaded``,
+    ``where`` is the excavator) or finish dumping and ask for an excavator (``where`` is the
+    dump)."""
+
+    truck_id: str
+    truck_type: str
+    t_s: float
+    where: str
+    loaded: bool
+
+
+@dataclass(frozen=True)
+class Forecast:
+    """What a look-ahead needs beyond the loaders' views: every other working truck's next
+    step, per (truck type, excavator) the expected stand time and payload, the loaded hauls
+    per (type, excavator, dump), the empty drives per (type, dump, excavator), each dump's mean
+    duration and the times its slots free after the trucks already bound there, and the dumps
+    each excavator's trucks may use."""
+
+    trucks: tuple[TruckForecast, ...]
+    load_s: Mapping[tuple[str, str], float]
+    payload_t: Mapping[tuple[str, str], float]
+    haul_s: Mapping[tuple[str, str, str], float]
+    return_s: Mapping[tuple[str, str, str], float]
+    dump_s: Mapping[str, float]
+    dump_slots: Mapping[str, tuple[float, ...]]
+    dumps_of: Mapping[str, tuple[str, ...]]
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """A dispatch policy as the registry holds it.
+
+    ``policy`` and ``rates`` are callables or ``"module:function"`` strings (loaded on first
+    use). ``rates``: the solver of the target rates the policy reads (``None``: it needs none);
+    ``rate_knobs``: the solver's keyword arguments; ``resolve_every_s``: re-solve on this period
+    as well as on breakdowns and repairs; ``forecast``: the coordinator builds a ``Forecast``.
+    ``source``: where the rule comes from."""
+
+    name: str
+    policy: Policy | str
+    summary: str
+    source: str = ""
+    rates: Callable[..., Any] | str | None = None
+    rate_knobs: Mapping[str, Any] = field(default_factory=dict)
+    resolve_every_s: float | None = None
+    forecast: bool = False
+
+    def fn(self) -> Policy:
+        return _resolve(self.policy)
+
+    def rate_solver(self) -> Callable[..., Any] | None:
+        return None if self.rates is None else _resolve(self.rates)
+
+    @property
+    def needs_rates(self) -> bool:
+        return self.rates is not None
+
+    def knob_defaults(self) -> dict[str, Any]:
+        """The policy's keyword-only knobs and their defaults."""
+        sig = inspect.signature(self.fn())
+        return {
+            p.name: p.default
+            for p in sig.parameters.values()
+            if p.kind is inspect.Parameter.KEYWORD_ONLY
+        }
+
+
+def _resolve(ref: Any) -> Any:
+    if not isinstance(ref, str):
+        return ref
+    module, _, attr = ref.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def _check_spec(name: str, spec: PolicySpec) -> None:
+    if not isinstance(spec, PolicySpec) or spec.name != name:
+        raise TypeError(f"dispatch policy '{name}' must be registered as PolicySpec('{name}', ...)")
+
+
+# fleet.lookahead imports this module for its types, so it registers itself, on first use
+REGISTRY: Registry[PolicySpec] = Registry(
+    "dispatch policy", ENTRY_POINT_GROUP, check=_check_spec, builtins=("fleet.lookahead",)
+)
+
+
+def register_policy(spec: PolicySpec, *, replace: bool = False) -> PolicySpec:
+    """Add a policy to the registry (a plugin's entry point does this with the registry it is
+    given: ``registry.register(spec.name, spec)``)."""
+    return REGISTRY.register(spec.name, spec, replace=replace)
+
+
+def policies() -> dict[str, PolicySpec]:
+    """Every registered policy by name (built-ins and plugins), sorted."""
+    return dict(REGISTRY.items())
+
+
+def policy_names() -> list[str]:
+    return list(REGISTRY.names())
+
+
+def get_spec(name: str, *, field_name: str = "--policy") -> PolicySpec:
+    """The policy named ``name``; an unknown name is an ``InputError`` with a did-you-mean."""
+    known = policies()
+    if name not in known:
+        close = difflib.get_close_matches(name, list(known), n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise InputError(
+            f"unknown dispatch policy '{name}'{hint}", field=field_name, valid=", ".join(known)
+        )
+    return known[name]
 
 
 def get_policy(name: str) -> Policy:
-    if name not in POLICIES:
-        close = difflib.get_close_matches(name, list(POLICIES), n=1)
-        hint = f"; did you mean '{close[0]}'?" if close else ""
-        raise InputError(
-            f"unknown dispatch policy '{name}'{hint}",
-            field="--policy",
-            valid=", ".join(sorted(POLICIES)),
+    return get_spec(name).fn()
+
+
+def check_knobs(spec: PolicySpec, knobs: Mapping[str, Any]) -> dict[str, Any]:
+    """The one argument check of every policy: each knob is one the policy declares, of the
+    type of its default; returns the knobs."""
+    defaults = spec.knob_defaults()
+    for key, value in knobs.items():
+        if key not in defaults:
+            raise InputError(
+                f"dispatch policy '{spec.name}' has no knob '{key}'",
+                field=f"dispatch.knobs.{key}",
+                valid=", ".join(sorted(defaults)) or "no knobs",
+            )
+        want = defaults[key]
+        ok = (
+            isinstance(value, bool) == isinstance(want, bool)
+            and (
+                isinstance(value, type(want))
+                or (isinstance(want, float) and isinstance(value, int))
+            )
+            if want is not None and not callable(want)
+            else True
         )
-    return POLICIES[name]
+        if not ok:
+            raise InputError(
+                f"knob '{key}' of dispatch policy '{spec.name}' is {value!r}",
+                field=f"dispatch.knobs.{key}",
+                valid=f"a {type(want).__name__} (default {want!r})",
+            )
+    return dict(knobs)
+
+
+OPENMINES = "openmines (github.com/370025263/openmines), src/dispatch_algorithms"
+for _spec in (
+    PolicySpec(
+        "fixed",
+        fixed,
+        "the truck's home excavator; while it is down, shortest_queue",
+        "fixed truck-shovel allocation, the baseline of Alarie & Gamache (2002)",
+    ),
+    PolicySpec(
+        "shortest_queue",
+        shortest_queue,
+        "fewest trucks sent to it (queued, on the stand, on the way); then the nearest",
+        f"{OPENMINES}/sq_dispatcher.py",
+    ),
+    PolicySpec(
+        "least_truck_wait",
+        least_truck_wait,
+        "least expected wait at the staging point; then the earliest start",
+        "minimise truck waiting, one of the single-stage criteria of Alarie & Gamache (2002)",
+    ),
+    PolicySpec(
+        "least_hang",
+        least_hang,
+        "the excavator idle longest before the truck arrives; with none idle, the least wait",
+        "minimise shovel idle (hang) time, Alarie & Gamache (2002)",
+    ),
+    PolicySpec(
+        "lp_guided",
+        lp_guided,
+        "furthest behind the flow LP's target rate by the truck's arrival",
+        "two-stage LP + dispatch as in White & Olson (1986), DISPATCH",
+        rates=flow_rates,
+    ),
+    PolicySpec(
+        "random",
+        random_loader,
+        "any available excavator, uniformly (seeded)",
+        f"{OPENMINES}/random_dispatch.py",
+    ),
+    PolicySpec(
+        "nearest",
+        nearest,
+        "the excavator the truck reaches first; queues ignored",
+        f"{OPENMINES}/nearest_dispatch.py",
+    ),
+    PolicySpec(
+        "shortest_trip",
+        shortest_trip,
+        "earliest start of loading: drive + expected wait",
+        f"{OPENMINES}/shortest_trip_dispatcher.py",
+    ),
+    PolicySpec(
+        "sptf",
+        sptf,
+        "least committed work at the excavator plus this truck's stand time",
+        f"{OPENMINES}/sptf_dispatcher.py",
+    ),
+    PolicySpec(
+        "lp_queue",
+        lp_queue,
+        "earliest finish of loading, discounted 30 % at the excavator furthest behind its "
+        "finite-source-queue target rate (utilisation cap 0.85, re-solved every 15 min)",
+        f"{OPENMINES}/lp_dispatcher.py (cap, periodic re-solve, bias); M/M/1//N rates",
+        rates=queue_rates,
+        rate_knobs={"utilisation_cap": 0.85},
+        resolve_every_s=900.0,
+    ),
+):
+    register_policy(_spec)
 
 
 # -- dumps ---------------------------------------------------------------------------------------
@@ -180,129 +448,3 @@ def earliest_dump(
 
         return min(dumps, key=lambda d: (-round(deficit(d), 9), d.eta_s, d.id)).id
     return min(dumps, key=lambda d: (max(t_s + d.eta_s, d.free_at_s) + d.dump_time_s, d.id)).id
-
-
-# -- the LP --------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class LoaderCapacity:
-    id: str
-    load_time_s: float  # stand time per truck (exchange + loading); capacity 3600 / it
-    dumps: tuple[str, ...]
-    available: bool = True
-
-
-@dataclass(frozen=True)
-class DumpCapacity:
-    id: str
-    dump_time_s: float
-    capacity: int  # trucks at once: 3600 x capacity / dump_time_s trucks per hour
-
-
-@dataclass(frozen=True)
-class HaulRates:
-    """Target flows in trucks per hour: loaded loader->dump and empty dump->loader."""
-
-    loads_per_h: Mapping[tuple[str, str], float]
-    empties_per_h: Mapping[tuple[str, str], float]
-    trucks_used: float
-    status: str
-
-    def loader_per_h(self, loader: str) -> float:
-        return sum(r for (i, _), r in self.loads_per_h.items() if i == loader)
-
-    def dump_per_h(self, loader: str) -> dict[str, float]:
-        return {j: r for (i, j), r in self.loads_per_h.items() if i == loader}
-
-
-def solve_haul_rates(
-    loaders: Sequence[LoaderCapacity],
-    dumps: Sequence[DumpCapacity],
-    haul_s: Mapping[tuple[str, str], float],
-    return_s: Mapping[tuple[str, str], float],
-    trucks: int,
-    *,
-    truck_hour_cost: float = 1e-3,
-) -> HaulRates:
-    """Maximise truckloads per hour subject to loader capacity, dump capacity, flow balance
-    (every loaded trip to a dump returns empty to some loader) and the fleet's truck-seconds;
-    a small cost per truck-hour prefers the shorter cycles among equal productions."""
-    import cvxpy as cp
-
-    pairs = [(e.id, j) for e in loaders for j in e.dumps if (e.id, j) in haul_s]
-    rpairs = [(d.id, e.id) for d in dumps for e in loaders if (d.id, e.id) in return_s]
-    if not pairs or not rpairs:
-        return HaulRates({}, {}, 0.0, "no legs")
-    x = cp.Variable(len(pairs), nonneg=True)
-    y = cp.Variable(len(rpairs), nonneg=True)
-    load = {e.id: e for e in loaders}
-    dump = {d.id: d for d in dumps}
-    cons = []
-    for e in loaders:
-        ix = [k for k, (i, _) in enumerate(pairs) if i == e.id]
-        iy = [k for k, (_, i) in enumerate(rpairs) if i == e.id]
-        cap = 3600.0 / e.load_time_s if e.available else 0.0
-        if ix:
-            cons.append(cp.sum(x[ix]) <= cap)
-        cons.append(_balance(x, ix, y, iy))
-    for d in dumps:
-        ix = [k for k, (_, j) in enumerate(pairs) if j == d.id]
-        iy = [k for k, (j, _) in enumerate(rpairs) if j == d.id]
-        if ix:
-            cons.append(cp.sum(x[ix]) <= 3600.0 * d.capacity / d.dump_time_s)
-        cons.append(_balance(x, ix, y, iy))
-    busy = np.array([load[i].load_time_s + haul_s[(i, j)] + dump[j].dump_time_s for i, j in pairs])
-    empty = np.array([return_s[p] for p in rpairs])
-    truck_s = busy @ x + empty @ y
-    cons.append(truck_s <= 3600.0 * max(trucks, 0))
-    prob = cp.Problem(cp.Maximize(cp.sum(x) - truck_hour_cost * truck_s / 3600.0), cons)
-    try:
-        with _quiet_stdout():
-            prob.solve(solver=cp.HIGHS)
-    except cp.error.SolverError as exc:
-        raise PlanningError(f"the dispatch LP failed in HiGHS: {exc}") from None
-    if prob.status not in ("optimal", "optimal_inaccurate") or x.value is None:
-        raise PlanningError(f"the dispatch LP ended {prob.status}")
-    xs = np.maximum(np.asarray(x.value, dtype=float), 0.0)
-    ys = np.maximum(np.asarray(y.value, dtype=float), 0.0)
-    used = float(busy @ xs + empty @ ys) / 3600.0
-    return HaulRates(
-        {p: float(v) for p, v in zip(pairs, xs, strict=True)},
-        {p: float(v) for p, v in zip(rpairs, ys, strict=True)},
-        used,
-        prob.status,
-    )
-
-
-@contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """HiGHS prints its banner from C to file descriptor 1; keep stdout for ``--json``."""
-    sys.stdout.flush()
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):  # a captured stream without a descriptor
-        yield
-        return
-    saved = os.dup(fd)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), fd)
-            yield
-    finally:
-        sys.stdout.flush()
-        os.dup2(saved, fd)
-        os.close(saved)
-
-
-def _balance(x: object, ix: list[int], y: object, iy: list[int]) -> object:
-    import cvxpy as cp
-
-    lhs = cp.sum(x[ix]) if ix else 0.0  # type: ignore[index]
-    rhs = cp.sum(y[iy]) if iy else 0.0  # type: ignore[index]
-    return lhs == rhs if ix or iy else cp.Constant(0) == 0
-
-
-def trucks_needed(rates: HaulRates) -> float:
-    """Truck count the LP's flows would occupy (its fleet constraint's left side, in trucks)."""
-    return rates.trucks_used if math.isfinite(rates.trucks_used) else 0.0

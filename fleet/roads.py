@@ -62,6 +62,7 @@ class RoadEdge:
     lanes: int = 1
     shape_m: tuple[Point, ...] = ()
     length_m: float = 0.0
+    barred_types: frozenset[str] = frozenset()  # truck types that may not drive it
 
 
 @dataclass(frozen=True)
@@ -87,10 +88,21 @@ class Roads:
         for e in edges:
             length = polyline_length(_points(node_map, e))
             edge_map[e.id] = RoadEdge(
-                e.id, e.from_node, e.to_node, e.speed_limit_m_s, e.lanes, e.shape_m, length
+                e.id,
+                e.from_node,
+                e.to_node,
+                e.speed_limit_m_s,
+                e.lanes,
+                e.shape_m,
+                length,
+                e.barred_types,
             )
             out[e.from_node].append(e.id)
         return Roads(node_map, edge_map, {k: tuple(v) for k, v in out.items()})
+
+    def barred(self, truck_type: str) -> frozenset[str]:
+        """The edges a truck type may not drive (``roads.edges[].barred_types``)."""
+        return frozenset(e.id for e in self.edges.values() if truck_type in e.barred_types)
 
     def incoming(self, node: str) -> tuple[str, ...]:
         return tuple(e.id for e in self.edges.values() if e.to_node == node)

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fleet.coordinator import Coordinator
+from base.errors import DigsiteError
+from fleet.coordinator import Coordinator, RecordSink
 from fleet.distributions import rng_for
 from fleet.loading import Loader, PayloadLimits, ScheduleLoader, SpottedHook, expected_passes
 from fleet.schedule import Schedule
@@ -62,6 +63,12 @@ def make_travel(site: Site, run_dir: Path | None, *, full_fidelity: bool = False
     if site.haul.model is HaulModel.DISTRIBUTION and not full_fidelity:
         return DistributionTravel(site)
 
+    barred = sorted(e.id for e in site.roads.edges.values() if e.barred_types)
+    if barred:
+        raise DigsiteError(
+            f"SUMO travel does not honour roads.edges[].barred_types yet (edges "
+            f"{', '.join(barred[:4])}); use --travel distribution for this site"
+        )
     if run_dir is None:
         raise ValueError("SUMO travel needs a run directory for its inputs")
     return SumoTravel(site, run_dir, full_fidelity=full_fidelity)
@@ -77,8 +84,10 @@ def run_shift(
     mode: str = "schedule",
     tick_s: float | None = None,
     on_tick: Callable[[float], None] | None = None,
+    sink: RecordSink | None = None,
 ) -> Schedule:
-    """One shift of the coordinator over the given ports; always closes ``travel``."""
+    """One shift of the coordinator over the given ports; always closes ``travel``. With a
+    ``sink``, records stream to it and the schedule holds only what is still open."""
     step = getattr(travel, "step_length_s", 0.0)
     coord = Coordinator(
         site,
@@ -88,6 +97,7 @@ def run_shift(
         on_spotted=on_spotted,
         mode=mode,
         dispatch_cycle_s=step,
+        sink=sink,
     )
     try:
         coord.start(0.0)

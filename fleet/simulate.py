@@ -8,6 +8,7 @@ the fidelity and is re-exported for callers of either.
 
 from __future__ import annotations
 
+import json
 import tempfile
 import time
 from pathlib import Path
@@ -17,6 +18,7 @@ from base.errors import DigsiteError
 from fleet.full_report import simulate_full
 from fleet.invariants import check_schedule
 from fleet.kpis import compute_kpis
+from fleet.longrun import RECORD_LIMIT_H, StreamSink, stream_kpis
 from fleet.report import write_report
 from fleet.shift import (
     RunResult,
@@ -35,6 +37,7 @@ __all__ = [
     "run_shift",
     "schedule_loaders",
     "simulate",
+    "simulate_streamed",
 ]
 
 MODES = ("full", "schedule")
@@ -58,6 +61,8 @@ def simulate(
             site.with_changes(policy=policy), out_dir=out_dir, options=full_options
         )
     out = Path(out_dir) if out_dir is not None else None
+    if site.shift_s > RECORD_LIMIT_H * 3600.0:
+        return simulate_streamed(site, out=out, policy=policy, mode=mode)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="digsite-fleet-") as tmp:
         run_dir = out if out is not None else Path(tmp)
@@ -73,4 +78,41 @@ def simulate(
     result = RunResult(schedule, kpis, violations, wall, out)
     if out is not None:
         result = write_report(result, site, out)
+    return result
+
+
+def simulate_streamed(
+    site: Site, *, out: Path | None = None, policy: str | None = None, mode: str = "schedule"
+) -> RunResult:
+    """A long schedule-fidelity run with flat memory (``fleet.longrun``): the CSVs stream to
+    ``out`` as records become final; ``kpis.json`` and ``run.json`` are written at the end."""
+    t0 = time.perf_counter()
+    sink = StreamSink(tuple(e.id for e in site.loaders), out)
+    try:
+        with tempfile.TemporaryDirectory(prefix="digsite-fleet-") as tmp:
+            run_dir = out if out is not None else Path(tmp)
+            run_dir.mkdir(parents=True, exist_ok=True)
+            schedule = run_shift(
+                site,
+                loaders=schedule_loaders(site),
+                travel=make_travel(site, run_dir),
+                policy=policy,
+                mode=mode,
+                sink=sink,
+            )
+        kpis = stream_kpis(sink, schedule, site)
+    finally:
+        sink.close()
+    wall = time.perf_counter() - t0
+    kpis.update({k: round(v, 6) for k, v in planned_figures(site).items()})
+    kpis["invariants"] = "not checked (records streamed)"
+    result = RunResult(schedule, kpis, (), wall, out)
+    if out is not None:
+        files = {n: out / f"{n}.csv" for n in ("schedule", "passes", "events")}
+        files["kpis"] = out / "kpis.json"
+        files["kpis"].write_text(json.dumps(kpis, indent=2) + "\n", encoding="utf-8")
+        files["run"] = out / "run.json"
+        run = {"wall_s": wall, "rtf": site.shift_s / wall if wall > 0 else None, "streamed": True}
+        files["run"].write_text(json.dumps(run, indent=2) + "\n", encoding="utf-8")
+        result = RunResult(schedule, kpis, (), wall, out, files)
     return result

@@ -11,7 +11,7 @@ from base.errors import DigsiteError, MachineModelError, SiteFileError
 from base.geometry import Pose2D
 from base.validation import Fields, parse_yaml, read_yaml
 from executive.kinds import load_task
-from fleet.dispatch import POLICIES
+from fleet.dispatch import policy_names
 from fleet.distributions import (
     DistKind,
     Distribution,
@@ -42,7 +42,9 @@ from fleet.site import (
 from skills.catalogue import get_machine
 from skills.kinematics import reach_interval
 
-MAX_SHIFT_H = 24.0 * 7
+# the schedule fidelity streams its records past fleet.simulate.RECORD_LIMIT_H, so a long run
+# (how a user checks steady state) keeps flat memory
+MAX_SHIFT_H = 10_000.0
 
 
 def load(path: Path, machine_dirs: tuple[str, ...]) -> Site:
@@ -60,8 +62,8 @@ def parse(data: Any, path: Path, machine_dirs: tuple[str, ...]) -> Site:
     seed = f.integer("seed", 0, lo=0, hi=2**32 - 1)
     shift_s = 3600.0 * f.number("shift_h", positive=True, hi=MAX_SHIFT_H, unit="h")
     soil = _soil(f.child("soil"))
-    roads = _roads(f.child("roads"))
     types = _truck_types(f)
+    roads = _roads(f.child("roads"), sorted(types))
     dumps = tuple(_dump(d, roads) for d in f.children("dumps"))
     _unique(f, "dumps", [d.id for d in dumps])
     if not dumps:
@@ -158,7 +160,7 @@ def _pose(f: Fields) -> Pose2D:
 # -- roads ---------------------------------------------------------------------------------------
 
 
-def _roads(f: Fields) -> Roads:
+def _roads(f: Fields, types: list[str]) -> Roads:
     default_speed = f.number("speed_limit_m_s", 11.0, positive=True, hi=50.0, unit="m/s")
     nodes = []
     for n in f.children("nodes"):
@@ -169,7 +171,7 @@ def _roads(f: Fields) -> Roads:
     names = sorted(n.id for n in nodes)
     edges: list[RoadEdge] = []
     for e in f.children("edges"):
-        edges.extend(_edge(e, names, default_speed))
+        edges.extend(_edge(e, names, default_speed, types))
     _unique(f, "edges", [e.id for e in edges])
     if not edges:
         raise f.fail("edges", "the haul-road network has no edges")
@@ -177,7 +179,7 @@ def _roads(f: Fields) -> Roads:
     return Roads.build(nodes, edges)
 
 
-def _edge(e: Fields, names: list[str], default_speed: float) -> list[RoadEdge]:
+def _edge(e: Fields, names: list[str], default_speed: float, types: list[str]) -> list[RoadEdge]:
     a = e.string("from", choices=names)
     b = e.string("to", choices=names)
     if a == b:
@@ -187,12 +189,23 @@ def _edge(e: Fields, names: list[str], default_speed: float) -> list[RoadEdge]:
     lanes = e.integer("lanes", 1, lo=1, hi=4)
     two_way = e.boolean("two_way", True)
     shape = _shape(e)
+    barred = _barred_types(e, types)
     rev = e.string("reverse_id", f"{b}-{a}") if two_way else None
     e.done()
-    out = [RoadEdge(eid, a, b, speed, lanes, shape)]
+    out = [RoadEdge(eid, a, b, speed, lanes, shape, barred_types=barred)]
     if rev is not None:
-        out.append(RoadEdge(rev, b, a, speed, lanes, tuple(reversed(shape))))
+        out.append(RoadEdge(rev, b, a, speed, lanes, tuple(reversed(shape)), barred_types=barred))
     return out
+
+
+def _barred_types(e: Fields, types: list[str]) -> frozenset[str]:
+    raw = e.raw("barred_types", [])
+    if not isinstance(raw, list) or not all(isinstance(t, str) for t in raw):
+        raise e.fail("barred_types", f"expected a list of truck type names, not {raw!r}")
+    for t in raw:
+        if t not in types:
+            raise e.fail("barred_types", f"unknown truck type '{t}'", valid=", ".join(types))
+    return frozenset(raw)
 
 
 def _shape(e: Fields) -> tuple[tuple[float, float], ...]:
@@ -542,7 +555,7 @@ def _dump(d: Fields, roads: Roads) -> DumpSite:
 
 
 def _dispatch(f: Fields) -> DispatchRules:
-    policy = f.string("policy", "least_truck_wait", choices=sorted(POLICIES))
+    policy = f.string("policy", "least_truck_wait", choices=policy_names())
     band = f.vector("payload_band", 2, (0.95, 1.05), positive=True)
     if not band[0] <= 1.0 <= band[1] or band[1] > 1.5:
         raise f.fail(
@@ -617,13 +630,17 @@ def _check_connected(f: Fields, site: Site) -> None:
             legs.append((f"{exc.id}'s stand", lo.stand.edge, lo.stand.node, dump.stop, d))
         for dump in site.dumps:  # an empty truck may be sent from any dump to any loader
             legs.append((f"dump {dump.id}", dump.stop.edge, dump.stop.node, lo.staging, "staging"))
-        for what, edge, node, to, name in legs:
-            if roads.leg(edge, node, to.edge, 10.0) is None:
-                raise f.fail(
-                    "roads",
-                    f"no road from {what} (node {node}) to {exc.id}'s {name} (edge {to.edge})",
-                    valid="edges that connect them",
-                )
+        for tt in sorted(site.truck_types):
+            barred = roads.barred(tt)
+            for what, edge, node, to, name in legs:
+                if roads.leg(edge, node, to.edge, 10.0, blocked=barred) is None:
+                    who = f" for a {tt} (barred from {', '.join(sorted(barred))})" if barred else ""
+                    raise f.fail(
+                        "roads",
+                        f"no road from {what} (node {node}) to {exc.id}'s {name} "
+                        f"(edge {to.edge}){who}",
+                        valid="edges that connect them",
+                    )
 
 
 def load_site(path: str | Path, *, machine_dirs: tuple[str, ...] = ()) -> Site:

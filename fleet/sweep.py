@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from base.errors import InputError
+from fleet.parallel import run_tasks
 from fleet.simulate import simulate
 from fleet.site import Site
 
@@ -33,6 +34,26 @@ class SweepPoint:
     truck_queue_s_mean: float | None
     excavator_hang_s: float
     invariants: str
+    material_out_s: float | None = None  # when the last loader's material ran out
+
+
+def sweep_point(site: Site, n: int, mode: str) -> SweepPoint:
+    """One fleet size of a sweep (a top-level function, so Dask workers can run it)."""
+    r = simulate(site.with_fleet_size(n), mode=mode)
+    k = r.kpis
+    out = k["excavator_finished_at_s"]
+    loaders = k["excavator_utilisation"]
+    return SweepPoint(
+        n,
+        k["production_t_per_h"],
+        k["production_m3_per_h"],
+        k["production_t_per_h"] / n,
+        k["match_factor"],
+        k["truck_queue_s_mean"],
+        sum(k["excavator_hang_s"].values()),
+        k["invariants"],
+        max(out.values()) if loaders and len(out) == len(loaders) else None,
+    )
 
 
 @dataclass(frozen=True)
@@ -41,7 +62,25 @@ class SweepResult:
     knee_trucks: int | None
 
     def to_json(self) -> dict[str, Any]:
-        return {"knee_trucks": self.knee_trucks, "points": [p.__dict__ for p in self.points]}
+        return {
+            "knee_trucks": self.knee_trucks,
+            "material_note": self.material_note(),
+            "points": [p.__dict__ for p in self.points],
+        }
+
+    def material_note(self) -> str | None:
+        """Says so when the material ran out: production there is the pile, not the fleet."""
+        out = [p for p in self.points if p.material_out_s is not None]
+        if not out:
+            return None
+        first = out[0]
+        assert first.material_out_s is not None
+        return (
+            f"the material ran out within the shift from {first.trucks} trucks on "
+            f"({len(out)} of {len(self.points)} sizes; at {first.material_out_s / 60.0:.0f} min "
+            f"with {first.trucks}): production there is bounded by the material, "
+            "not by the loaders or the fleet"
+        )
 
 
 def parse_range(text: str) -> list[int]:
@@ -83,23 +122,19 @@ def find_knee(x: Sequence[float], y: Sequence[float]) -> int | None:
     return k if diff[k] > 1e-9 else None
 
 
-def sweep(site: Site, sizes: Sequence[int], *, mode: str = "schedule") -> SweepResult:
-    points = []
-    for n in sizes:
-        r = simulate(site.with_fleet_size(n), mode=mode)
-        k = r.kpis
-        points.append(
-            SweepPoint(
-                n,
-                k["production_t_per_h"],
-                k["production_m3_per_h"],
-                k["production_t_per_h"] / n,
-                k["match_factor"],
-                k["truck_queue_s_mean"],
-                sum(k["excavator_hang_s"].values()),
-                k["invariants"],
-            )
-        )
+def sweep(
+    site: Site,
+    sizes: Sequence[int],
+    *,
+    mode: str = "schedule",
+    workers: int = 0,
+    scheduler: str | None = None,
+) -> SweepResult:
+    """One run per fleet size: in this process (``workers`` 0), on a local Dask cluster of
+    ``workers`` processes or on the Dask ``scheduler``; the same points either way."""
+    points: list[SweepPoint] = run_tasks(
+        sweep_point, [(site, n, mode) for n in sizes], workers=workers, scheduler=scheduler
+    )
     knee = find_knee([p.trucks for p in points], [p.production_t_per_h for p in points])
     return SweepResult(tuple(points), points[knee].trucks if knee is not None else None)
 
@@ -161,6 +196,17 @@ def plot_sweep(result: SweepResult, path: Path, *, title: str = "") -> Path:
         )
     lines = ax.get_legend_handles_labels()
     lines2 = ax2.get_legend_handles_labels()
+    ran_out = [p for p in result.points if p.material_out_s is not None]
+    if ran_out:
+        ax.plot(
+            [p.trucks for p in ran_out],
+            [p.production_t_per_h for p in ran_out],
+            "x",
+            color="#de2d26",
+            markersize=12,
+            label="material ran out within the shift",
+        )
+        lines = ax.get_legend_handles_labels()
     ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="center right")
     ax.set_title(title)
     ax.grid(alpha=0.3)

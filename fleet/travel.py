@@ -109,6 +109,7 @@ class RoadTimes:
     def __init__(self, site: Site) -> None:
         self.site = site
         self._cache: dict[tuple[str, str, bool, frozenset[str]], RoadPath | None] = {}
+        self._barred = {name: site.roads.barred(name) for name in site.truck_types}
         self._ratio: dict[bool, float] = {True: 1.0, False: 1.0}
 
     def path(
@@ -124,8 +125,9 @@ class RoadTimes:
         if key not in self._cache:
             a, b = stop_of(self.site, origin), stop_of(self.site, dest)
             edge = a.edge if origin.kind is not PlaceKind.PARK else None
+            barred = blocked | self._barred.get(truck.type.name, frozenset())
             self._cache[key] = self.site.roads.leg(
-                edge, a.node, b.edge, self.speed(truck, loaded), blocked=blocked
+                edge, a.node, b.edge, self.speed(truck, loaded), blocked=barred
             )
         return self._cache[key]
 

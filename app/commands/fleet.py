@@ -1,4 +1,5 @@
-"""``digsite fleet simulate|sweep SITE.yaml``: truck loading schedules for a site."""
+"""``digsite fleet simulate|sweep SITE.yaml`` and ``digsite fleet study STUDY.yaml``: truck
+loading schedules for a site, and studies of many runs on Dask."""
 
 from __future__ import annotations
 
@@ -20,7 +21,9 @@ from fleet.full import DEFAULT_RESOLUTION_M, FullOptions
 from fleet.full_report import simulate_full
 from fleet.simulate import simulate
 from fleet.site import HaulModel
-from fleet.site_parse import load_site
+from fleet.site_parse import MAX_SHIFT_H, load_site
+from fleet.study import load_study, run_study
+from fleet.study_report import write_study_report
 from fleet.sweep import parse_range, sweep, write_sweep
 
 if TYPE_CHECKING:
@@ -67,7 +70,41 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="LO..HI",
         help="fleet sizes: LO..HI, LO..HI..STEP or a comma list",
     )
+    _dask(w)
     w.set_defaults(func=run_sweep)
+    st = fsub.add_parser(
+        "study",
+        help="many runs over fleet size, policy, pass cycles, road speeds, faults and seeds "
+        "on Dask; Parquet rows, means with 95 % intervals, production against fleet size",
+    )
+    st.add_argument("study", metavar="STUDY.yaml")
+    st.add_argument("--out", metavar="DIR", help="report directory (default out/fleet-study)")
+    st.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    _dask(st)
+    st.set_defaults(func=run_study_command)
+
+
+def _dask(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        metavar="N",
+        help="worker processes of the local Dask cluster (default 2; 0 runs in this process)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on this Dask scheduler (e.g. tcp://10.0.0.5:8786) instead of a local cluster",
+    )
+
+
+def _workers(args: argparse.Namespace) -> int:
+    if not 0 <= args.workers <= 256:
+        raise InputError(
+            f"--workers {args.workers} is not a worker count", field="--workers", valid="0 to 256"
+        )
+    return int(args.workers)
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -83,8 +120,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--policy",
         metavar="P",
-        help="dispatch policy (overrides the file): fixed, "
-        "shortest_queue, least_truck_wait, least_hang, lp_guided",
+        help="dispatch policy (overrides the file): fixed, shortest_queue, least_truck_wait, "
+        "least_hang, lp_guided, random, nearest, shortest_trip, sptf, lp_queue, lookahead "
+        "(docs/fleet.md), or one a plugin registers",
     )
     p.add_argument("--seed", type=int, metavar="N", help="random seed (overrides the file)")
     p.add_argument(
@@ -105,9 +143,11 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 def load(args: argparse.Namespace) -> Site:
     site = load_site(args.site, machine_dirs=tuple(args.machines))
-    if args.hours is not None and not 0 < args.hours <= 24 * 7:
+    if args.hours is not None and not 0 < args.hours <= MAX_SHIFT_H:
         raise InputError(
-            f"--hours {args.hours:g} is not a shift length", field="--hours", valid="0 < H <= 168"
+            f"--hours {args.hours:g} is not a shift length",
+            field="--hours",
+            valid=f"0 < H <= {MAX_SHIFT_H:g}",
         )
     if args.seed is not None and not 0 <= args.seed < 2**32:
         raise InputError(
@@ -223,7 +263,7 @@ def run_sweep(args: argparse.Namespace) -> int:
         )
     site = load(args)
     sizes = parse_range(args.trucks)
-    result = sweep(site, sizes, mode=args.mode)
+    result = sweep(site, sizes, mode=args.mode, workers=_workers(args), scheduler=args.scheduler)
     files = write_sweep(result, site, Path(args.out or "out/fleet-sweep"))
     if args.json:
         print_json(result.to_json())
@@ -238,6 +278,7 @@ def run_sweep(args: argparse.Namespace) -> int:
         "match factor",
         "queue [s]",
         "hang [s]",
+        "material out",
     ):
         table.add_column(col, justify="right")
     for p in result.points:
@@ -250,10 +291,34 @@ def run_sweep(args: argparse.Namespace) -> int:
             _f(p.match_factor),
             _f(p.truck_queue_s_mean),
             f"{p.excavator_hang_s:.0f}",
+            "-" if p.material_out_s is None else f"{p.material_out_s / 60.0:.0f} min",
         )
     console = Console()
     console.print(table)
+    note = result.material_note()
+    if note:
+        console.print(f"[bold yellow]{note}[/bold yellow]")
     console.print(f"knee (Kneedle): {result.knee_trucks} trucks; wrote {files['plot']}")
+    return 0
+
+
+def run_study_command(args: argparse.Namespace) -> int:
+    study = load_study(args.study)
+    result = run_study(study, workers=_workers(args), scheduler=args.scheduler)
+    files, summary = write_study_report(study, result, Path(args.out or "out/fleet-study"))
+    if args.json:
+        print_json(summary)
+        return 0
+    from rich.console import Console
+
+    console = Console()
+    console.print(
+        f"[bold]{study.name}[/bold]: {result.ran} runs now, {result.skipped} already in "
+        f"{study.out}; {result.wall_s:.1f} s wall"
+    )
+    console.print(files["md"].read_text(encoding="utf-8"))
+    for name, path in files.items():
+        console.print(f"wrote {name}: {path}")
     return 0
 
 

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from base.errors import DigsiteError
 from fleet.coordinator import Coordinator
-from fleet.dispatch import POLICIES
+from fleet.dispatch import policy_names
 from fleet.invariants import check_schedule
 from fleet.loading import ScheduleLoader
 from fleet.report import schedule_csv
@@ -21,6 +21,8 @@ from fleet.site import Site
 from fleet.travel import DistributionTravel
 from skills.machine import TruckBed
 from tests.fleet.conftest import base_site, write_site
+
+POLICIES = policy_names()
 
 
 @pytest.fixture(scope="module")
@@ -117,15 +119,17 @@ def _fault_site(
 def test_excavator_breakdown_reassigns_its_trucks_at_once(
     sites: dict[str, Site], tmp_path: Path, policy: str
 ) -> None:
+    # random happens to send no truck to exc2 in the minute before 600 s with this seed
+    at = 900.0 if policy == "random" else 600.0
     site = _fault_site(
         sites,
         policy,
-        [{"type": "excavator_breakdown", "excavator": "exc2", "at_s": 600.0, "duration_s": 500.0}],
+        [{"type": "excavator_breakdown", "excavator": "exc2", "at_s": at, "duration_s": 500.0}],
         tmp_path,
     )
     coord = Coordinator(site, loaders=schedule_loaders(site), travel=DistributionTravel(site))
     coord.start(0.0)
-    coord.run(600.0 - 1e-6)
+    coord.run(at - 1e-6)
     assigned = {
         tid
         for tid, r in coord.trucks.items()
@@ -138,20 +142,20 @@ def test_excavator_breakdown_reassigns_its_trucks_at_once(
     coord.run(site.shift_s)
     schedule = coord.finish(site.shift_s)
     assert check_schedule(schedule, site) == []
-    moved = {e.subject for e in schedule.events if e.kind == "reassign" and e.t_s == 600.0}
+    moved = {e.subject for e in schedule.events if e.kind == "reassign" and e.t_s == at}
     assert assigned and assigned <= moved | {loading}
     # within one dispatch cycle (immediately, with distribution travel): none left waiting
     for c in schedule.cycles:
         if c.excavator == "exc2" and c.load_start_s is not None:
-            assert not 600.0 < c.load_start_s < 1100.0
+            assert not at < c.load_start_s < at + 500.0
     down = [
         e
         for e in schedule.events
         if e.subject == "exc2" and e.kind in ("excavator_breakdown", "excavator_repair")
     ]
     assert [(e.kind, e.t_s) for e in down] == [
-        ("excavator_breakdown", 600.0),
-        ("excavator_repair", 1100.0),
+        ("excavator_breakdown", at),
+        ("excavator_repair", at + 500.0),
     ]
 
 

@@ -6,11 +6,8 @@ import pytest
 
 from base.errors import InputError
 from fleet.dispatch import (
-    POLICIES,
     DispatchState,
-    DumpCapacity,
     DumpView,
-    LoaderCapacity,
     LoaderView,
     earliest_dump,
     fixed,
@@ -18,9 +15,10 @@ from fleet.dispatch import (
     least_hang,
     least_truck_wait,
     lp_guided,
+    policies,
     shortest_queue,
-    solve_haul_rates,
 )
+from fleet.rates import DumpCapacity, LoaderCapacity, solve_haul_rates
 
 
 def state(
@@ -72,8 +70,8 @@ def test_knobs_change_the_choice() -> None:
 
 def test_no_available_loader_gives_none() -> None:
     s = state(C)
-    for name, policy in POLICIES.items():
-        assert policy(s) is None, name
+    for name, spec in policies().items():
+        assert spec.fn()(s) is None, name
 
 
 def test_lp_guided_follows_the_rates() -> None:
@@ -86,12 +84,18 @@ def test_lp_guided_follows_the_rates() -> None:
 
 
 def test_registry_and_errors() -> None:
-    assert set(POLICIES) == {
+    assert set(policies()) >= {
         "fixed",
         "shortest_queue",
         "least_truck_wait",
         "least_hang",
         "lp_guided",
+        "random",
+        "nearest",
+        "shortest_trip",
+        "sptf",
+        "lp_queue",
+        "lookahead",
     }
     assert get_policy("least_hang") is least_hang
     with pytest.raises(InputError, match="did you mean 'lp_guided'"):

@@ -19,25 +19,23 @@ from pathlib import Path
 from typing import Any
 
 from bench import Ctx, benchmark
+from fleet.dispatch import policy_names
+from fleet.parallel import run_tasks
+from fleet.simulate import simulate
+from fleet.study import mean_ci, site_from_file
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 NEW = ("lp_queue", "lookahead")
 
 
 def _prod(site_file: str, policy: str, seed: int, hours: float) -> float:
-    from fleet.simulate import simulate
-    from fleet.study import _site
-
-    site = _site(site_file).with_changes(policy=policy, seed=seed, shift_s=hours * 3600.0)
+    site = site_from_file(site_file).with_changes(policy=policy, seed=seed, shift_s=hours * 3600.0)
     return float(simulate(site).kpis["production_t_per_h"])
 
 
 def compare(site_file: Path, seeds: int, hours: float, workers: int = 2) -> dict[str, Any]:
     """Production of every policy on every seed, and the paired differences to the best
     baseline."""
-    from fleet.dispatch import policy_names
-    from fleet.study import mean_ci, run_tasks
-
     names = policy_names()
     args = [(str(site_file), p, s, hours) for p in names for s in range(seeds)]
     values = run_tasks(_prod, args, workers=workers)

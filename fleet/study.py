@@ -200,13 +200,14 @@ def vary(site: Site, factors: Mapping[str, Any], hours: float) -> Site:
 
 
 @functools.lru_cache(maxsize=8)
-def _site(path: str) -> Site:
+def site_from_file(path: str) -> Site:
+    """The site of a file, parsed once per process (a Dask worker runs many of its runs)."""
     return load_site(path)
 
 
 def run_one(site_file: str, digest: str, hours: float, factors: dict[str, Any]) -> dict[str, Any]:
     """One run of the study: its factors, its figures, the site's digest and its key."""
-    site = vary(_site(site_file), factors, hours)
+    site = vary(site_from_file(site_file), factors, hours)
     t0 = time.perf_counter()
     r = simulate(site)
     wall = time.perf_counter() - t0

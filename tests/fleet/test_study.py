@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from base.errors import SiteFileError
+from fleet.site_parse import load_site
 from fleet.study import load_study, mean_ci, run_study, summarise, vary
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -62,8 +63,6 @@ def test_a_study_resumes_and_extends(tmp_path: Path) -> None:
 
 
 def test_factors_change_the_site(tmp_path: Path) -> None:
-    from fleet.site import load_site
-
     site = load_site(EXAMPLES / "site_four_loaders.yaml")
     f = {
         "trucks": 7,

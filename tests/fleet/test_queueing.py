@@ -12,6 +12,7 @@ sampling; 150 h runs keep both under 4 %.
 from __future__ import annotations
 
 import copy
+import itertools
 from pathlib import Path
 
 import pytest
@@ -76,7 +77,7 @@ def _away_s(cycles: tuple[CycleRecord, ...]) -> list[float]:
     out = []
     for rows in by.values():
         rows.sort(key=lambda c: c.cycle)
-        for a, b in zip(rows, rows[1:], strict=False):
+        for a, b in itertools.pairwise(rows):
             if a.load_end_s is not None and b.queue_arrival_s is not None:
                 out.append(b.queue_arrival_s - a.load_end_s)
     return out

@@ -113,3 +113,45 @@ def fleet_sumo(ctx: Ctx) -> dict[str, Any]:
         "vehicle_steps_per_s": steps * len(site.trucks) / median,
         "steps_per_s": steps / median,
     }
+
+
+LONG_RUN = """
+import json, resource, sys, time
+from dataclasses import replace
+from fleet.simulate import simulate
+from fleet.site import HaulModel
+from fleet.site_parse import load_site
+site = load_site(sys.argv[1])
+site = replace(site, excavators=tuple(
+    replace(e, loading=replace(e.loading, material_bank_m3=None)) if e.loading else e
+    for e in site.excavators))
+site = site.with_changes(shift_s=float(sys.argv[2]) * 3600.0, haul=HaulModel.DISTRIBUTION)
+t0 = time.perf_counter()
+r = simulate(site)
+wall = time.perf_counter() - t0
+print(json.dumps({"wall_s": wall, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    / 1024.0, "truck_cycles": r.kpis["truck_cycles"],
+    "production_t_per_h": r.kpis["production_t_per_h"]}))
+"""
+
+
+@benchmark("fleet_long")
+def fleet_long(ctx: Ctx) -> dict[str, Any]:
+    """A 1,000 h schedule run of the default site's loader and six trucks (the pile made
+    endless, distribution travel), in a fresh process so its peak memory is its own; a 200 h
+    run beside it shows the memory is flat (both stream their records past 168 h)."""
+    import json
+    import subprocess
+    import sys
+
+    out: dict[str, Any] = {}
+    for hours in (200.0, 100.0 if ctx.quick else 1000.0):
+        proc = subprocess.run(
+            [sys.executable, "-c", LONG_RUN, str(EXAMPLES / "site_default.yaml"), str(hours)],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        out[f"{hours:g}h"] = json.loads(proc.stdout.strip().splitlines()[-1])
+    last = out[f"{100.0 if ctx.quick else 1000.0:g}h"]
+    return {"median_s": last["wall_s"], **out}

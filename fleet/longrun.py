@@ -5,7 +5,8 @@ truck is loaded again, so its return is final), pass and event is folded into ru
 with an output directory, appended to ``schedule.csv``, ``passes.csv`` and ``events.csv`` as it
 comes. Memory then depends on the fleet, not on the run's length. The KPIs are the same
 definitions as ``fleet.kpis`` (docs/fleet.md) computed from the sums; the truck-queue p95 comes
-from a histogram of 1 s bins (exact to the second). No Gantt chart: a 1,000 h one says nothing.
+from a histogram of 1 s bins by nearest rank (numpy's interpolated percentile of the in-memory
+schedule differs by a few seconds on a sparse tail). No Gantt chart: a 1,000 h one says nothing.
 """
 
 from __future__ import annotations
@@ -23,6 +24,9 @@ from fleet.schedule import CycleRecord, CycleStatus, FleetEvent, PassRecord, Sch
 from fleet.site import Site
 
 RECORD_LIMIT_H = 168.0  # longer runs stream their records
+CYCLE_COLUMNS = CycleRecord.columns()
+PASS_COLUMNS = PassRecord.columns()
+EVENT_COLUMNS = FleetEvent.columns()
 QUEUE_BINS_S = 7200  # 1 s bins; longer waits fall in the last
 
 
@@ -65,7 +69,7 @@ class StreamSink:
                 self._w[name].writerow(cols)
 
     def cycle(self, c: CycleRecord) -> None:
-        self._row("schedule", c, CycleRecord.columns())
+        self._row("schedule", c, CYCLE_COLUMNS)
         self._stand(c)
         self.cycles += 1
         self.passes_sum += c.passes
@@ -93,11 +97,11 @@ class StreamSink:
         self.loading_s[c.excavator] += stand_end - load_from
 
     def pass_(self, p: PassRecord) -> None:
-        self._row("passes", p, PassRecord.columns())
+        self._row("passes", p, PASS_COLUMNS)
         self.loaded_t[p.excavator] = self.loaded_t.get(p.excavator, 0.0) + p.tonnes
 
     def event(self, e: FleetEvent) -> None:
-        self._row("events", e, FleetEvent.columns())
+        self._row("events", e, EVENT_COLUMNS)
         self.kinds[e.kind] += 1
         if e.kind in FAULT_KINDS:
             self.faults.append(e)
@@ -110,6 +114,8 @@ class StreamSink:
                 self.done_at[e.subject] = e.t_s
 
     def _row(self, name: str, rec: Any, cols: tuple[str, ...]) -> None:
+        if not self._w:
+            return
         w = self._w.get(name)
         if w is not None:
             w.writerow([_cell(getattr(rec, c)) for c in cols])

@@ -10,8 +10,12 @@ Simulation only: the report files (Gantt PNG) are not part of the timings.
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +23,7 @@ from bench import Ctx, benchmark
 from fleet.simulate import run_shift, schedule_loaders, simulate
 from fleet.site import HaulModel
 from fleet.site_parse import load_site
+from fleet.study import load_study, run_study
 from fleet.sumo import SumoTravel
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -140,10 +145,6 @@ def fleet_long(ctx: Ctx) -> dict[str, Any]:
     """A 1,000 h schedule run of the default site's loader and six trucks (the pile made
     endless, distribution travel), in a fresh process so its peak memory is its own; a 200 h
     run beside it shows the memory is flat (both stream their records past 168 h)."""
-    import json
-    import subprocess
-    import sys
-
     out: dict[str, Any] = {}
     for hours in (200.0, 100.0 if ctx.quick else 1000.0):
         proc = subprocess.run(
@@ -155,3 +156,23 @@ def fleet_long(ctx: Ctx) -> dict[str, Any]:
         out[f"{hours:g}h"] = json.loads(proc.stdout.strip().splitlines()[-1])
     last = out[f"{100.0 if ctx.quick else 1000.0:g}h"]
     return {"median_s": last["wall_s"], **out}
+
+
+@benchmark("fleet_study")
+def fleet_study(ctx: Ctx) -> dict[str, Any]:
+    """The first ``runs`` runs of ``examples/study_four_loaders.yaml`` (8 h each), serially in
+    this process and on a LocalCluster of 2 worker processes (cluster start included): wall
+    times, their ratio, and the serial time per run to extrapolate to the whole study."""
+    study = load_study(EXAMPLES / "study_four_loaders.yaml")
+    runs = 10 if ctx.quick else 100
+    out: dict[str, Any] = {"runs": runs, "study_runs": len(study.runs)}
+    for label, workers in (("serial", 0), ("dask_2_workers", 2)):
+        with tempfile.TemporaryDirectory() as tmp:
+            part = replace(study, runs=study.runs[:runs], out=str(Path(tmp) / "rows.parquet"))
+            r = run_study(part, workers=workers)
+            out[f"{label}_s"] = r.wall_s
+    out["speedup"] = out["serial_s"] / out["dask_2_workers_s"]
+    out["serial_s_per_run"] = out["serial_s"] / runs
+    out["extrapolated_serial_s"] = out["serial_s_per_run"] * len(study.runs)
+    out["extrapolated_dask_2_workers_s"] = out["dask_2_workers_s"] / runs * len(study.runs)
+    return {"median_s": out["dask_2_workers_s"], **out}

@@ -77,6 +77,9 @@ class StreamSink:
         self.bank_m3 += c.payload_bank_m3
         self.cycle_s += truck_cycle_s(c)
         self.loader_s += loader_time_s(c)
+        self._dump_wait(c)
+
+    def _dump_wait(self, c: CycleRecord) -> None:
         if c.dump_start_s is not None and c.haul_end_s is not None:
             self.dump_wait_s += c.dump_start_s - c.haul_end_s
             self.dump_n += 1
@@ -140,6 +143,7 @@ def stream_kpis(sink: StreamSink, schedule: Schedule, site: Site) -> dict[str, A
             sink.cycle(c)
         else:
             sink._stand(c, end)
+            sink._dump_wait(c)
     for exc, t0 in list(sink._down_from.items()):
         sink.down_s[exc] += end - t0
         sink._down_from.pop(exc)

@@ -22,7 +22,7 @@ from fleet.dispatch import DispatchState, Forecast, PolicySpec, register_policy
 
 
 def lookahead(
-    state: DispatchState, *, horizon_s: float = 1800.0, objective: str = "loaded"
+    state: DispatchState, *, horizon_s: float = 300.0, objective: str = "loaded"
 ) -> str | None:
     """The excavator whose choice loads the most tonnes within ``horizon_s`` in a rollout."""
     views = state.available()
@@ -107,7 +107,7 @@ register_policy(
     PolicySpec(
         "lookahead",
         lookahead,
-        "rollout: each candidate excavator is tried in a 30 min deterministic simulation of "
+        "rollout: each candidate excavator is tried in a 5 min deterministic simulation of "
         "every truck's next loads and dumps, the others dispatched by earliest finish; the "
         "most tonnes loaded in the horizon wins",
         "rollout algorithms, Bertsekas, Tsitsiklis & Wu (1997), J. Heuristics 3",

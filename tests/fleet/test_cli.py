@@ -1,4 +1,4 @@
-"""``digsite fleet simulate|sweep`` through the real CLI entry point."""
+"""``digsite fleet simulate|sweep|study`` through the real CLI entry point."""
 
 from __future__ import annotations
 
@@ -161,6 +161,8 @@ def test_sweep_marks_the_knee(
             "1..9..2",
             "--travel",
             "distribution",
+            "--workers",
+            "0",
             "--out",
             str(tmp_path),
             "--json",
@@ -176,3 +178,42 @@ def test_sweep_marks_the_knee(
     assert all(p["invariants"] == "ok" for p in result["points"])
     png = (tmp_path / "sweep.png").read_bytes()
     assert png[:4] == b"\x89PNG" and (tmp_path / "sweep.csv").is_file()
+
+
+def test_sweep_says_when_the_material_ran_out(
+    site_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = base_site(shift_h=1.0)
+    for e in data["excavators"]:
+        e["loading"]["material_bank_m3"] = 150.0
+    site = write_site(site_dir, data)
+    args = ["fleet", "sweep", str(site), "--trucks", "1,8", "--workers", "0"]
+    assert main([*args, "--out", str(tmp_path), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    few, many = result["points"]
+    assert few["material_out_s"] is None and many["material_out_s"] < 3600.0
+    assert "the material ran out within the shift from 8 trucks" in result["material_note"]
+    assert main([*args, "--out", str(tmp_path)]) == 0
+    assert "material ran out" in capsys.readouterr().out
+
+
+def test_study_writes_rows_summary_and_plot(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    study = tmp_path / "study.yaml"
+    study.write_text(
+        f"site: {EXAMPLES / 'site_four_loaders.yaml'}\nhours: 0.25\n"
+        "factors: {trucks: [4, 8, 12], policy: [sptf], seed: [1, 2]}\n",
+        encoding="utf-8",
+    )
+    out = tmp_path / "report"
+    assert main(["fleet", "study", str(study), "--workers", "0", "--out", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["runs"] == 6 and doc["ran_now"] == 6
+    assert [s["trucks"] for s in doc["summary"]] == [4, 8, 12]
+    assert (tmp_path / "study.parquet").is_file()
+    assert (out / "production.png").read_bytes()[:4] == b"\x89PNG"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(f"site: {EXAMPLES / 'site_four_loaders.yaml'}\nfactors: {{trucks: [0]}}\n")
+    assert main(["fleet", "study", str(bad), "--workers", "0"]) == 2
+    assert "factors.trucks" in capsys.readouterr().err

@@ -2,23 +2,48 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+from importlib.metadata import EntryPoint
+
+import numpy as np
 import pytest
 
 from base.errors import InputError
+from base.registry import load_entry_point
 from fleet.dispatch import (
+    ENTRY_POINT_GROUP,
+    REGISTRY,
     DispatchState,
     DumpView,
     LoaderView,
+    PolicySpec,
+    check_knobs,
     earliest_dump,
     fixed,
     get_policy,
+    get_spec,
     least_hang,
     least_truck_wait,
     lp_guided,
+    lp_queue,
+    nearest,
     policies,
+    policy_names,
+    random_loader,
     shortest_queue,
+    shortest_trip,
+    sptf,
 )
-from fleet.rates import DumpCapacity, LoaderCapacity, solve_haul_rates
+from fleet.lookahead import lookahead
+from fleet.rates import (
+    DumpCapacity,
+    LoaderCapacity,
+    RateProblem,
+    finite_source_p0,
+    finite_source_throughput_per_h,
+    queue_rates,
+    solve_haul_rates,
+)
 
 
 def state(
@@ -150,3 +175,72 @@ def test_lp_respects_dump_capacity_and_breakdowns() -> None:
     r2 = solve_haul_rates(down, DUMPS, HAUL, BACK, 50)
     assert r2.loader_per_h("a") == pytest.approx(0.0, abs=1e-6)
     assert r2.loader_per_h("b") == pytest.approx(20.0, rel=1e-6)
+
+
+def test_openmines_rules_choose_as_their_rule_says() -> None:
+    s = state(A, B, C)
+    assert nearest(s) == "a"  # 100 s against 300 s; queues ignored
+    assert shortest_trip(s) == "b"  # a: 100 + 400 s wait; b: 300 s
+    assert sptf(s) == "b"  # a: 500 s backlog + 120 s; b: 0 + 120 s
+    picks = {random_loader(replace(s, rng=np.random.default_rng(k))) for k in range(40)}
+    assert picks == {"a", "b"}  # never the broken c
+    again = [random_loader(replace(s, rng=np.random.default_rng(7))) for _ in range(3)]
+    assert len(set(again)) == 1  # seeded
+
+
+def test_lp_queue_biases_toward_the_excavator_behind_its_rate() -> None:
+    s = state(A, B, rates={"a": 30.0, "b": 1.0}, sent={"a": 0, "b": 5})
+    assert lp_queue(s) == "b"  # a: 620 s x 0.7 = 434 s against b: 420 s
+    assert lp_queue(s, bias=0.5) == "a"  # 310 s
+    assert lp_queue(state(A, B)) == "b"  # no rates: earliest finish
+
+
+def test_knobs_are_checked_once_for_every_policy() -> None:
+    spec = get_spec("lookahead")
+    assert check_knobs(spec, {"horizon_s": 600}) == {"horizon_s": 600}
+    with pytest.raises(InputError, match="no knob 'horizon'") as err:
+        check_knobs(spec, {"horizon": 600.0})
+    assert "horizon_s" in str(err.value.valid)
+    with pytest.raises(InputError, match="knob 'include_travel'"):
+        check_knobs(get_spec("least_truck_wait"), {"include_travel": "yes"})
+    assert get_spec("lp_queue").needs_rates and not get_spec("sptf").needs_rates
+    assert get_spec("lookahead").forecast
+
+
+def _plugin(registry: object) -> None:
+    registry.register("always_first", PolicySpec("always_first", _first, "first available"))  # type: ignore[attr-defined]
+
+
+def _first(state: DispatchState) -> str | None:
+    views = state.available()
+    return views[0].id if views else None
+
+
+def test_a_plugin_adds_a_policy_through_its_entry_point() -> None:
+    ep = EntryPoint("mine", f"{__name__}:_plugin", ENTRY_POINT_GROUP)
+    load_entry_point(ep, REGISTRY)
+    try:
+        assert "always_first" in policy_names()
+        assert get_policy("always_first")(state(A, B)) == "a"
+    finally:
+        REGISTRY.unregister("always_first")
+    with pytest.raises(InputError, match="unknown dispatch policy 'always_first'"):
+        get_spec("always_first")
+
+
+def test_queue_rates_follow_the_finite_source_queue() -> None:
+    # one truck: it cycles S + Z with no queue
+    assert finite_source_throughput_per_h(1, 100.0, 300.0) == pytest.approx(3600.0 / 400.0)
+    assert finite_source_p0(2, 0.5) == pytest.approx(1.0 / (1.0 + 2 * 0.5 + 2 * 0.25))
+    problem = RateProblem(tuple(LOADERS), tuple(DUMPS), HAUL, BACK, 6)
+    r = queue_rates(problem)
+    assert set(r.loader_per_h) == {"a", "b"}
+    assert r.loader_per_h["a"] > r.loader_per_h["b"] > 0.0  # a serves faster and is nearer
+    assert r.loader_per_h["a"] < 3600.0 / 144.0  # never its full capacity: it has a queue
+    capped = queue_rates(problem, utilisation_cap=0.3)
+    assert capped.loader_per_h["b"] >= r.loader_per_h["b"]  # the cap spreads the trucks
+
+
+def test_lookahead_without_a_horizon_is_earliest_finish() -> None:
+    s = state(A, B)
+    assert lookahead(s) == lp_queue(s, bias=0.0)  # no forecast: the base rule

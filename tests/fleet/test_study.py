@@ -99,3 +99,21 @@ def test_mean_ci_is_a_student_t_interval() -> None:
     m, h, n = mean_ci([1.0, 2.0, 3.0, 4.0])
     assert (m, n) == (2.5, 4)
     assert h == pytest.approx(3.182446 * 1.2909944 / 2.0, rel=1e-5)
+
+
+def test_a_scheduler_address_runs_there(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("dask.distributed")
+    one = SMALL.replace("trucks: [6, 10]", "trucks: [6]").replace("count: 2", "count: 1")
+    serial = run_study(load_study(_study(tmp_path / "a", one)), workers=0)
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        remote = run_study(
+            load_study(_study(tmp_path / "b", one)), scheduler=cluster.scheduler_address
+        )
+
+    def figures(rows: tuple[dict, ...]) -> list[tuple[str, float]]:
+        return sorted((r["key"], r["production_t_per_h"]) for r in rows)
+
+    assert figures(serial.rows) == figures(remote.rows)
+    assert len(serial.rows) == 2

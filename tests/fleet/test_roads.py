@@ -7,7 +7,9 @@ from pathlib import Path
 import pytest
 from defusedxml import ElementTree
 
+from base.errors import SiteFileError
 from fleet.roads import Roads, build_network, network_key, plain_xml
+from fleet.site_parse import load_site
 from fleet.travel import PARK, Place, PlaceKind, RoadTimes
 
 
@@ -62,3 +64,21 @@ def test_plain_xml_and_netconvert_keep_the_site_coordinates(
         site.roads.nodes.values(), [e for e in site.roads.edges.values() if e.id != "K-A"]
     )
     assert network_key(*plain_xml(other)) != network_key(nod, edg)
+
+
+def test_a_barred_truck_type_goes_round(tmp_path: Path) -> None:
+    path = Path(__file__).resolve().parents[2] / "examples" / "site_mixed_fleet.yaml"
+    site = load_site(path)
+    t30 = next(t for t in site.trucks if t.type.name == "rigid-30t")
+    t55 = next(t for t in site.trucks if t.type.name == "rigid-55t")
+    times = RoadTimes(site)
+    stand, near = Place(PlaceKind.STAND, "big1"), Place(PlaceKind.DUMP, "near")
+    short = times.path(t30, stand, near, loaded=True)
+    round_ = times.path(t55, stand, near, loaded=True)
+    assert short is not None and round_ is not None
+    assert "H-N" in short.edges and "H-N" not in round_.edges
+    assert round_.length_m > short.length_m + 200.0
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(path.read_text().replace("barred_types: [rigid-55t]", "barred_types: [r55]"))
+    with pytest.raises(SiteFileError, match="unknown truck type 'r55'"):
+        load_site(bad)

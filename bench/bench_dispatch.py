@@ -15,6 +15,7 @@ dispatch_mixed --json`` prints the figures). The runs go to a local Dask cluster
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 from typing import Any
 
@@ -94,8 +95,6 @@ def policy_table(result: dict[str, Any]) -> str:
 
 
 def _bench(ctx: Ctx, name: str) -> dict[str, Any]:
-    import time
-
     t0 = time.perf_counter()
     seeds = 3 if ctx.quick else 20
     result = compare(EXAMPLES / name, seeds, 1.0 if ctx.quick else 8.0)

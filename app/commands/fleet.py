@@ -309,8 +309,6 @@ def run_study_command(args: argparse.Namespace) -> int:
     if args.json:
         print_json(summary)
         return 0
-    from rich.console import Console
-
     console = Console()
     console.print(
         f"[bold]{study.name}[/bold]: {result.ran} runs now, {result.skipped} already in "

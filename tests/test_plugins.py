@@ -25,6 +25,9 @@ from base.registry import Registry, load_entry_point
 from executive.kinds import TASK_KINDS, load_task
 from executive.kinds.check import check_task_kind
 from executive.planner import plan_task
+from fleet.dispatch import REGISTRY as DISPATCH_POLICIES
+from fleet.simulate import simulate
+from fleet.site_parse import load_site
 from skills.bmsp import BASE_MOVE_PLANNERS, plan_base_move
 from skills.catalogue import MACHINE_DIRS, get_machine, load_catalogue
 from skills.occupancy import occupancy_from_points
@@ -35,6 +38,7 @@ REGISTRIES: dict[str, Registry] = {
     "digsite.task_kinds": TASK_KINDS,
     "digsite.base_move_planners": BASE_MOVE_PLANNERS,
     "digsite.machines": MACHINE_DIRS,
+    "digsite.dispatch_policies": DISPATCH_POLICIES,
 }
 GROUPS_LOADED_HERE = set(REGISTRIES)  # digsite.nodes: checked in the fresh process below
 
@@ -78,7 +82,12 @@ def plugin(site_dir: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
         before = set(registry.names())
         load_entry_point(ep, registry)
         added += [(registry, name) for name in set(registry.names()) - before]
-    assert {name for _, name in added} == {"square_pile", "straight_line", "digsite_square"}
+    assert {name for _, name in added} == {
+        "square_pile",
+        "straight_line",
+        "digsite_square",
+        "least_backlog",
+    }
     yield site_dir
     for registry, name in added:
         registry.unregister(name)
@@ -107,6 +116,13 @@ def test_plugin_machine_and_planner(plugin: Path) -> None:
     assert Pose2D(float(end[0]), float(end[1]), float(end[2])).distance(target) < 1e-9
 
 
+def test_plugin_dispatch_policy_runs_a_shift(plugin: Path) -> None:
+    site = load_site(ROOT / "examples" / "site_four_loaders.yaml")
+    r = simulate(site.with_changes(policy="least_backlog", shift_s=1800.0))
+    assert r.kpis["policy"] == "least_backlog" and r.kpis["invariants"] == "ok"
+    assert r.kpis["truck_cycles"] > 0
+
+
 def test_a_fresh_digsite_process_finds_the_plugin(site_dir: Path, tmp_path: Path) -> None:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site_dir), str(ROOT)])}
 
@@ -123,6 +139,20 @@ def test_a_fresh_digsite_process_finds_the_plugin(site_dir: Path, tmp_path: Path
     assert plan["task"]["requested_kind"] == "square_pile"
     palette = digsite("trees", "nodes-model")
     assert '<Condition ID="SquareIsClear">' in palette and 'name="tolerance_m"' in palette
+    site = ROOT / "examples" / "site_four_loaders.yaml"
+    out = digsite(
+        "fleet",
+        "simulate",
+        str(site),
+        "--policy",
+        "least_backlog",
+        "--hours",
+        "0.25",
+        "--out",
+        str(tmp_path / "fleet"),
+        "--json",
+    )
+    assert json.loads(out)["policy"] == "least_backlog"
 
 
 def test_a_broken_plugin_names_itself(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -21,6 +21,7 @@ from base.tasks import KindFields, Zone
 from base.validation import Fields
 from executive.kinds import TaskKindSpec
 from executive.kinds.pile import add_material_box, plan_pile
+from fleet.dispatch import DispatchState, PolicySpec
 from skills.hybrid_astar import PlannedPath
 
 HERE = Path(__file__).resolve().parent
@@ -90,3 +91,16 @@ def register_base_move_planners(registry: Any) -> None:
 
 def register_machines(registry: Any) -> None:
     registry.register("digsite_square", HERE / "machines")
+
+
+def least_backlog(state: DispatchState) -> str | None:
+    """The excavator that would finish the trucks already sent to it first (then the nearest)."""
+    views = state.available()
+    return min(views, key=lambda v: (v.free_at_s, v.eta_s, v.id)).id if views else None
+
+
+def register_dispatch_policies(registry: Any) -> None:
+    registry.register(
+        "least_backlog",
+        PolicySpec("least_backlog", least_backlog, "the excavator free first", "digsite_square"),
+    )

@@ -39,7 +39,14 @@ from app.ros.topics import (
 from app.ros_msgs import schema_text
 from base.errors import InputError, require
 from base.geometry import Pose2D
-from skills.machine import BasePath, BasePose, JointState, JointTrajectory, Observation, TruckBed
+from skills.machine_port import (
+    BasePath,
+    BasePose,
+    JointState,
+    JointTrajectory,
+    Observation,
+    TruckBed,
+)
 
 PROFILE = "ros2"
 

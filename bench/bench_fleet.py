@@ -21,8 +21,8 @@ from typing import Any
 
 from bench import Ctx, benchmark
 from fleet.simulate import run_shift, schedule_loaders, simulate
-from fleet.site import HaulModel
-from fleet.site_parse import load_site
+from fleet.site_file import load_site
+from fleet.site_model import HaulModel
 from fleet.study import load_study, run_study
 from fleet.sumo import SumoTravel
 
@@ -124,8 +124,8 @@ LONG_RUN = """
 import json, resource, sys, time
 from dataclasses import replace
 from fleet.simulate import simulate
-from fleet.site import HaulModel
-from fleet.site_parse import load_site
+from fleet.site_model import HaulModel
+from fleet.site_file import load_site
 site = load_site(sys.argv[1])
 site = replace(site, excavators=tuple(
     replace(e, loading=replace(e.loading, material_bank_m3=None)) if e.loading else e

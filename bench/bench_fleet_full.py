@@ -21,7 +21,7 @@ from typing import Any
 from bench import Ctx, benchmark
 from fleet.full import FullRun
 from fleet.full_report import simulate_full
-from fleet.site_parse import load_site
+from fleet.site_file import load_site
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

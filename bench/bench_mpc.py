@@ -18,7 +18,7 @@ from bench import Ctx, benchmark
 from sim.terrain import Terrain
 from sim.world import World
 from skills.catalogue import get_machine
-from skills.machine import HandleStatus
+from skills.machine_port import HandleStatus
 from skills.mpc import MPCTracker
 
 

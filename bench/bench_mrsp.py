@@ -18,7 +18,7 @@ from base.regions import LocalRegion, RegionShape
 from bench import Ctx, benchmark
 from sim.terrain import Terrain
 from skills.catalogue import get_machine
-from skills.machine import BasePose
+from skills.machine_port import BasePose
 from skills.mrsp import attack_point, dig_parameters, region_state
 from skills.primitives import dig_trajectory
 

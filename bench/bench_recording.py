@@ -23,7 +23,7 @@ from app.recording import Recorder, read_summary
 from base.geometry import Pose2D
 from bench import Ctx, benchmark
 from executive import session
-from skills.machine import BasePose, JointState, JointTrajectory, Observation, PointCloud
+from skills.machine_port import BasePose, JointState, JointTrajectory, Observation, PointCloud
 
 
 def _surface(x: np.ndarray, y: np.ndarray) -> np.ndarray:

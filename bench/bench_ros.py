@@ -30,7 +30,7 @@ from app.ros.qos import QosKind
 from app.ros.runtime import RosRuntime, publisher, subscription
 from bench import Ctx, benchmark
 from skills.catalogue import get_machine
-from skills.machine import BasePose, JointState, JointTrajectory
+from skills.machine_port import BasePose, JointState, JointTrajectory
 
 TRAJ_SAMPLES = 2001
 

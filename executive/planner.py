@@ -18,8 +18,8 @@ from base.geometry import Pose2D, as_points, wrap_angle
 from base.plan import BaseMove, PathSegment, Plan, SegmentKind, TaskSummary
 from base.tasks import DumpMode, DumpSpec, Task, TaskKind
 from executive.kinds.spec import task_kind
-from skills.machine import BasePose
 from skills.machine_model import MachineModel
+from skills.machine_port import BasePose
 from skills.mrsp import dump_target
 
 

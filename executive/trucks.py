@@ -12,7 +12,7 @@ from collections.abc import Callable
 from typing import Any
 
 from base.geometry import Pose2D
-from skills.machine import TruckBed
+from skills.machine_port import TruckBed
 
 POOL = ("truck1", "truck2")
 FOLLOW_M = 1.5

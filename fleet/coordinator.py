@@ -52,7 +52,7 @@ from fleet.schedule import (
     TruckFinal,
     TruckPhase,
 )
-from fleet.site import DumpSite, Excavator, Fault, FaultKind, Site, Truck
+from fleet.site_model import DumpSite, Excavator, Fault, FaultKind, Site, Truck
 from fleet.travel import (
     PARK,
     Arrival,

@@ -46,7 +46,7 @@ from fleet.full_loader import TreeLoader
 from fleet.full_world import Member, build_site_world, members, stand_rules
 from fleet.schedule import Schedule
 from fleet.shift import make_travel
-from fleet.site import HaulModel, Site
+from fleet.site_model import HaulModel, Site
 from sim.terrain import Terrain
 from trees.context import Cursor, ExcavatorContext, RunControl
 from trees.reasons import failure_reason

@@ -25,7 +25,7 @@ from typing import Any
 
 from base.geometry import Pose2D
 from fleet.loading import PassEvent, PayloadLimits
-from skills.machine import TruckBed
+from skills.machine_port import TruckBed
 
 # The bucket load estimate is ~3 % (1 sigma) off (sim.sensors): hold back a bucket unless it fits
 # with four sigma to spare, so an under-read never takes a truck past its maximum.

@@ -20,7 +20,7 @@ from fleet.invariants import check_schedule
 from fleet.kpis import compute_kpis
 from fleet.report import write_report
 from fleet.shift import RunResult, planned_figures
-from fleet.site import Site
+from fleet.site_model import Site
 from sim.render import render_world
 
 

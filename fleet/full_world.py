@@ -25,7 +25,7 @@ from executive.planner import plan_task
 from executive.scenario import place_excavator, shape_task_terrain, site_terrain
 from executive.scenario import site_bounds as task_bounds
 from fleet.full_loader import StandRule
-from fleet.site import Excavator, Site
+from fleet.site_model import Excavator, Site
 from sim.world import SoilParams, World
 
 SITE_MARGIN_M = 6.0  # ground beyond the furthest thing anyone reaches

@@ -16,7 +16,7 @@ from collections import defaultdict
 from base.errors import SimulationError
 from fleet.loading import PayloadLimits
 from fleet.schedule import CycleRecord, CycleStatus, Schedule
-from fleet.site import Site
+from fleet.site_model import Site
 
 TOL_T = 1e-6
 TOL_S = 1e-6

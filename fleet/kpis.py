@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from fleet.schedule import CycleRecord, CycleStatus, Schedule
-from fleet.site import Site
+from fleet.site_model import Site
 
 
 def compute_kpis(

@@ -1,7 +1,7 @@
 """Loading a truck under an excavator's bucket: payload limits, pass sizing, the ``Loader`` port.
 
 The coordinator owns the payload. When a truck is spotted it tells the excavator's ``Loader``
-(``truck_spotted``) with the truck's ``skills.machine.TruckBed`` and its ``PayloadLimits``; the
+(``truck_spotted``) with the truck's ``skills.machine_port.TruckBed`` and its ``PayloadLimits``; the
 loader reports passes (time, bank m3) from ``advance``; after each pass the coordinator either
 releases the truck (payload in the target band) or hands the loader the updated bed
 (``bed_changed``). ``ScheduleLoader`` draws pass cycle times from a distribution (the schedule
@@ -23,8 +23,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from fleet.distributions import Distribution
-from fleet.site import Soil, StopPoint, TruckType
-from skills.machine import TruckBed
+from fleet.site_model import Soil, StopPoint, TruckType
+from skills.machine_port import TruckBed
 
 SpottedHook = Callable[[str, "TruckBed | None"], None]
 """``on_spotted(excavator_id, bed)``: a truck was spotted under that excavator (``bed``) or left

@@ -21,7 +21,7 @@ import numpy as np
 from fleet.kpis import FAULT_KINDS, loader_time_s, truck_cycle_s
 from fleet.report import _cell
 from fleet.schedule import CycleRecord, CycleStatus, FleetEvent, PassRecord, Schedule
-from fleet.site import Site
+from fleet.site_model import Site
 
 RECORD_LIMIT_H = 168.0  # longer runs stream their records
 CYCLE_COLUMNS = CycleRecord.columns()

@@ -19,7 +19,7 @@ from fleet.sumo import sumo_statistics
 
 if TYPE_CHECKING:
     from fleet.shift import RunResult
-    from fleet.site import Site
+    from fleet.site_model import Site
 
 
 def _cell(value: Any) -> str:

@@ -19,7 +19,7 @@ from fleet.coordinator import Coordinator, RecordSink
 from fleet.distributions import rng_for
 from fleet.loading import Loader, PayloadLimits, ScheduleLoader, SpottedHook, expected_passes
 from fleet.schedule import Schedule
-from fleet.site import HaulModel, Site
+from fleet.site_model import HaulModel, Site
 from fleet.sumo import SumoTravel
 from fleet.travel import DistributionTravel, Place, PlaceKind, RoadTimes, TravelModel
 

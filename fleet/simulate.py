@@ -27,7 +27,7 @@ from fleet.shift import (
     run_shift,
     schedule_loaders,
 )
-from fleet.site import Site
+from fleet.site_model import Site
 
 __all__ = [
     "MODES",

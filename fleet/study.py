@@ -37,8 +37,8 @@ from fleet.dispatch import policy_names
 from fleet.parallel import run_tasks
 from fleet.roads import Roads
 from fleet.simulate import simulate
-from fleet.site import Site
-from fleet.site_parse import load_site
+from fleet.site_file import load_site
+from fleet.site_model import Site
 from fleet.sweep import find_knee, parse_range
 
 FACTORS = ("trucks", "policy", "pass_cycle_scale", "speed_scale", "faults", "seed")

@@ -28,7 +28,7 @@ from defusedxml import ElementTree
 from base.errors import SimulationError, require
 from base.geometry import Pose2D
 from fleet.roads import build_network
-from fleet.site import Site
+from fleet.site_model import Site
 from fleet.travel import (
     PARK,
     Arrival,

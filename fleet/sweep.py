@@ -21,7 +21,7 @@ import numpy as np
 from base.errors import InputError
 from fleet.parallel import run_tasks
 from fleet.simulate import simulate
-from fleet.site import Site
+from fleet.site_model import Site
 
 
 @dataclass(frozen=True)

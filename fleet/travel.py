@@ -22,7 +22,7 @@ import numpy as np
 from base.geometry import Pose2D
 from fleet.distributions import Distribution, rng_for
 from fleet.roads import RoadPath
-from fleet.site import Site, StopPoint, Truck
+from fleet.site_model import Site, StopPoint, Truck
 
 
 class PlaceKind(str, Enum):

@@ -19,7 +19,7 @@ import numpy as np
 from base.errors import SimulationError
 from skills.catalogue import JOINTS, MachineModel
 from skills.controllers import PidController, PidGains, ValveTable, joint_tables
-from skills.machine import JointTrajectory
+from skills.machine_port import JointTrajectory
 
 
 @dataclass(frozen=True)

@@ -31,8 +31,8 @@ from sim.terrain import Terrain
 from sim.truck import TruckSpec
 from sim.world import SoilParams, World
 from skills.controllers import PidGains
-from skills.machine import BasePath, JointTrajectory, SimpleHandle
 from skills.machine_model import model_from_dict
+from skills.machine_port import BasePath, JointTrajectory, SimpleHandle
 
 if TYPE_CHECKING:
     from sim.machine import SimMachine, TrackerFactory

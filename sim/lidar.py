@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from base.errors import SimulationError
 from sim.base import rotation_rows
 from sim.terrain import bilinear
-from skills.machine import PointCloud
+from skills.machine_port import PointCloud
 
 if TYPE_CHECKING:
     from sim.terrain import Terrain

@@ -1,4 +1,4 @@
-"""``SimMachine``: one simulated excavator behind the ``skills.machine.Machine`` port.
+"""``SimMachine``: one simulated excavator behind the ``skills.machine_port.Machine`` port.
 
 The world calls ``_physics_step`` at 100 Hz and ``_frame`` at 10 Hz; everything a skill sees goes
 through ``observe`` / ``start_joint_trajectory`` / ``start_base_path``. Commands are checked at the
@@ -23,7 +23,7 @@ from sim.base import BaseDrive, BaseParams
 from sim.lidar import LidarConfig, SurfaceSampler
 from sim.sensors import FrameState, RtkConfig, SensorSuite
 from skills.catalogue import JOINTS, MachineModel
-from skills.machine import (
+from skills.machine_port import (
     BasePath,
     BasePose,
     BaseTracker,

@@ -25,7 +25,7 @@ from sim.truck import TruckSpec
 from sim.world import World
 from skills.catalogue import JOINTS, MachineModel, get_machine
 from skills.kinematics import inverse, planar_inverse
-from skills.machine import JointTrajectory
+from skills.machine_port import JointTrajectory
 
 FloatArray = NDArray[np.float64]
 CURLED = -math.pi

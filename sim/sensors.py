@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from sim import noise
 from sim.lidar import LazyPointCloud, LidarConfig, scan, sensor_rotation
-from skills.machine import BasePose, PointCloud
+from skills.machine_port import BasePose, PointCloud
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from base.errors import SimulationError
 from base.geometry import Pose2D
 from sim.terrain import deposit_cone
-from skills.machine import TruckBed
+from skills.machine_port import TruckBed
 
 FloatArray = NDArray[np.float64]
 

@@ -27,7 +27,7 @@ from base.registry import Registry
 from skills.catalogue import MachineModel
 from skills.curves import motion_reverse
 from skills.hybrid_astar import PlannedPath, hybrid_astar
-from skills.machine import BasePath
+from skills.machine_port import BasePath
 from skills.occupancy import OccupancyGrid, OccupancyStats, occupancy_from_points
 from skills.ompl_planner import ompl_plan
 

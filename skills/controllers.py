@@ -23,7 +23,7 @@ import numpy as np
 
 from base.geometry import Pose2D, wrap_angle
 from skills.catalogue import JOINTS, MachineModel
-from skills.machine import BasePath, TrackCommand
+from skills.machine_port import BasePath, TrackCommand
 
 # -- PID ----------------------------------------------------------------------------------------
 

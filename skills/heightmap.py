@@ -22,7 +22,7 @@ from base.errors import PlanningError
 from base.geometry import FloatArray, Pose2D
 from base.grid import GridGeometry
 from base.regions import LocalRegion
-from skills.machine import PointCloud
+from skills.machine_port import PointCloud
 
 Reduce = Literal["max", "mean"]
 Fill = Literal["max", "min", "mean", "repose", "none"]

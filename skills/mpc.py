@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from base.errors import InputError
 from base.geometry import Pose2D, wrap_angle
 from skills.catalogue import MachineModel
-from skills.machine import TrackCommand
+from skills.machine_port import TrackCommand
 
 FloatArray = NDArray[np.float64]
 

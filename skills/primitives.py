@@ -22,7 +22,7 @@ from base.errors import KinematicsError, PlanningError
 from base.geometry import FloatArray
 from skills.catalogue import JOINTS, MachineModel
 from skills.kinematics import forward, planar_forward, planar_inverse
-from skills.machine import BasePose, JointTrajectory
+from skills.machine_port import BasePose, JointTrajectory
 from skills.mrsp import (
     CURLED_PITCH_RAD,
     DigParams,

@@ -27,7 +27,7 @@ from executive.kinds.check import check_task_kind
 from executive.planner import plan_task
 from fleet.dispatch import REGISTRY as DISPATCH_POLICIES
 from fleet.simulate import simulate
-from fleet.site_parse import load_site
+from fleet.site_file import load_site
 from skills.bmsp import BASE_MOVE_PLANNERS, plan_base_move
 from skills.catalogue import MACHINE_DIRS, get_machine, load_catalogue
 from skills.occupancy import occupancy_from_points

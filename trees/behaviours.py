@@ -19,7 +19,7 @@ from py_trees.common import Status
 from base.errors import DigsiteError
 from base.tasks import DumpMode
 from skills import bmsp, mrsp, primitives
-from skills.machine import Handle, HandleStatus, Observation
+from skills.machine_port import Handle, HandleStatus, Observation
 from trees.context import CycleRecord
 from trees.leaf import Leaf
 from trees.leaves import MAX_AGE_PORT, in_port, inout_port, out_port

@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from base.plan import Plan, RoutePoint, Subtask
-from skills.machine import Machine, Observation, TruckBed
+from skills.machine_port import Machine, Observation, TruckBed
 from skills.terrain_memory import TerrainMemory
 
 

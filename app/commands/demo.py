@@ -17,7 +17,7 @@ from app.commands.fleet import DEFAULT_SITE, _print_summary, simulate_full_mode
 from app.commands.plan import make_plan
 from base.errors import InputError
 from executive.plotting import plot_plan
-from fleet.site_parse import load_site
+from fleet.site_file import load_site
 
 if TYPE_CHECKING:
     from fleet.simulate import RunResult

@@ -21,15 +21,15 @@ from fleet.dispatch import get_policy
 from fleet.full import DEFAULT_RESOLUTION_M, FullOptions
 from fleet.full_report import simulate_full
 from fleet.simulate import simulate
-from fleet.site import HaulModel
-from fleet.site_parse import MAX_SHIFT_H, load_site
+from fleet.site_file import MAX_SHIFT_H, load_site
+from fleet.site_model import HaulModel
 from fleet.study import load_study, run_study
 from fleet.study_report import write_study_report
 from fleet.sweep import parse_range, sweep, write_sweep
 
 if TYPE_CHECKING:
     from fleet.simulate import RunResult
-    from fleet.site import Site
+    from fleet.site_model import Site
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 DEFAULT_SITE = EXAMPLES / "site_default.yaml"

@@ -25,8 +25,8 @@ from app.ros.topics import check_id
 from base.errors import InputError
 from executive.kinds import load_task
 from executive.scenario import is_truck_task
-from fleet.site import HaulModel
-from fleet.site_parse import load_site
+from fleet.site_file import load_site
+from fleet.site_model import HaulModel
 from skills.catalogue import get_machine
 from trees.xml import load_tree
 

@@ -42,7 +42,7 @@ from fleet.loading import Loader, PassEvent, PayloadLimits
 from fleet.report import write_report
 from fleet.schedule import TruckPhase
 from fleet.simulate import RunResult, make_travel, planned_figures, schedule_loaders
-from skills.machine import BasePose, TruckBed
+from skills.machine_port import BasePose, TruckBed
 
 log = logging.getLogger("digsite.mavlink")
 

@@ -18,7 +18,7 @@ from typing import Any
 from app.observers.taps import tap_commands, tap_tracker, tree_root
 from app.recording import Recorder
 from app.ros.conversions import tree_status
-from skills.machine import BasePath, Handle, JointTrajectory, TruckBed
+from skills.machine_port import BasePath, Handle, JointTrajectory, TruckBed
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from typing import Any
 import py_trees
 
 from base.geometry import Pose2D
-from skills.machine import BasePath, Handle, JointTrajectory, TrackCommand
+from skills.machine_port import BasePath, Handle, JointTrajectory, TrackCommand
 
 TrajectoryListener = Callable[[float, JointTrajectory], None]
 PathListener = Callable[[float, BasePath, Handle], None]

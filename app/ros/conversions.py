@@ -26,7 +26,14 @@ from app.ros.cdr import decode_trajectory, encode_trajectory
 from base.errors import LinkError
 from base.geometry import Pose2D
 from skills.catalogue import JOINTS
-from skills.machine import BasePath, BasePose, JointState, JointTrajectory, PointCloud, TruckBed
+from skills.machine_port import (
+    BasePath,
+    BasePose,
+    JointState,
+    JointTrajectory,
+    PointCloud,
+    TruckBed,
+)
 
 Msg = dict[str, Any]
 

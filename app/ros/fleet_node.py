@@ -34,7 +34,7 @@ from app.ros.topics import (
 from fleet.coordinator import Coordinator
 from fleet.loading import PassEvent, PayloadLimits
 from fleet.simulate import make_travel
-from skills.machine import TruckBed
+from skills.machine_port import TruckBed
 
 log = logging.getLogger("digsite.ros.fleet")
 

@@ -30,7 +30,7 @@ from app.ros.topics import ExcavatorTopics
 from base.errors import LinkError
 from base.geometry import wrap_angle
 from skills.catalogue import JOINTS, MachineModel
-from skills.machine import (
+from skills.machine_port import (
     BasePath,
     BasePose,
     BaseTracker,

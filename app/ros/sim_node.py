@@ -40,7 +40,7 @@ from app.ros.topics import ExcavatorTopics
 from base.errors import DigsiteError, LinkError
 from base.geometry import Pose2D
 from skills.catalogue import JOINTS
-from skills.machine import BasePath, Handle, JointTrajectory, Observation, TrackCommand
+from skills.machine_port import BasePath, Handle, JointTrajectory, Observation, TrackCommand
 from skills.urdf import urdf
 
 log = logging.getLogger("digsite.ros.sim")

@@ -20,7 +20,7 @@ from app.ros.runtime import publisher, subscription
 from app.ros.topics import TRUCK_PAYLOAD, ExcavatorTopics, truck_payload_topic
 from base.errors import LinkError
 from sim.truck import TruckSpec
-from skills.machine import Observation, TruckBed
+from skills.machine_port import Observation, TruckBed
 
 log = logging.getLogger("digsite.ros.sim")
 

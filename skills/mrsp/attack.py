@@ -17,7 +17,7 @@ from base.errors import PlanningError
 from base.geometry import FloatArray
 from base.regions import LocalRegion
 from skills.catalogue import MachineModel
-from skills.machine import BasePose, PointCloud
+from skills.machine_port import BasePose, PointCloud
 from skills.mrsp.frames import level_to_map, map_to_level
 from skills.mrsp.region import RegionState, region_state
 

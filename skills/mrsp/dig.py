@@ -21,7 +21,7 @@ from base.regions import LocalRegion
 from skills.catalogue import MachineModel
 from skills.heightmap import finite_points
 from skills.kinematics import planar_inverse
-from skills.machine import BasePose, PointCloud
+from skills.machine_port import BasePose, PointCloud
 from skills.mrsp.attack import (
     LATERAL_SHIFTS,
     AttackPoint,

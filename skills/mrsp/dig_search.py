@@ -18,7 +18,7 @@ from base.errors import PlanningError
 from base.geometry import FloatArray
 from skills.catalogue import MachineModel
 from skills.kinematics import planar_inverse
-from skills.machine import BasePose
+from skills.machine_port import BasePose
 from skills.mrsp.attack import AttackPoint
 from skills.mrsp.dig_motion import (
     ATTACK_PITCH_RAD,

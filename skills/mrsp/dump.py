@@ -13,7 +13,7 @@ from base.geometry import FloatArray
 from base.tasks import DumpMode, DumpSpec
 from skills.catalogue import MachineModel
 from skills.heightmap import finite_points
-from skills.machine import BasePose, PointCloud, TruckBed
+from skills.machine_port import BasePose, PointCloud, TruckBed
 from skills.mrsp.dump_geometry import (
     DUMP_WHY,
     GROUND_OPEN_PITCH_RAD,

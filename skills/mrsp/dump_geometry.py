@@ -18,7 +18,7 @@ from base.geometry import FloatArray
 from base.tasks import DumpMode
 from skills.catalogue import MachineModel
 from skills.kinematics import planar_inverse
-from skills.machine import BasePose, TruckBed
+from skills.machine_port import BasePose, TruckBed
 from skills.mrsp.dig_motion import CURLED_PITCH_RAD
 from skills.mrsp.frames import level_to_map, map_to_level
 

@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike
 
 from base.regions import LocalRegion
 from base.tasks import EndCondition
-from skills.machine import PointCloud
+from skills.machine_port import PointCloud
 from skills.mrsp.region import RegionState, region_state
 
 # A scan that sees less of the region than this cannot tell (face the region and look again;

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from base.geometry import FloatArray
-from skills.machine import BasePose
+from skills.machine_port import BasePose
 
 
 def _tilt_matrix(base: BasePose) -> FloatArray:

@@ -9,7 +9,7 @@ import numpy as np
 
 from base.geometry import FloatArray
 from skills.heightmap import LocalHeightmap
-from skills.machine import TruckBed
+from skills.machine_port import TruckBed
 from skills.mrsp.region import neighbour_max
 
 REPOSE_DEG = 35.0  # angle of repose of loose soil (field notes: 30-40 deg)

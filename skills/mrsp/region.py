@@ -12,7 +12,7 @@ from base.errors import PlanningError
 from base.geometry import FloatArray
 from base.regions import LocalRegion
 from skills.heightmap import LocalHeightmap, finite_points
-from skills.machine import PointCloud
+from skills.machine_port import PointCloud
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from base.errors import PlanningError
 from base.geometry import FloatArray
 from skills.heightmap import Fill, LocalHeightmap
-from skills.machine import BasePose
+from skills.machine_port import BasePose
 
 HOLE_FILL: Fill = "repose"
 HOLE_RADIUS_M = 1.0  # fill LiDAR holes this far from seen cells; beyond, the soil is unknown

@@ -11,7 +11,7 @@ from base.errors import PlanningError
 from base.geometry import FloatArray
 from base.tasks import DumpMode
 from skills.catalogue import MachineModel
-from skills.machine import BasePose, TruckBed
+from skills.machine_port import BasePose, TruckBed
 from skills.mrsp.dump_geometry import (
     DUMP_WHY,
     DumpTarget,

@@ -11,7 +11,7 @@ from base.errors import PlanningError
 from base.tasks import DumpMode, DumpSpec, EndCondition, Task, Zone
 from skills.catalogue import MachineModel, load_catalogue
 from skills.kinematics import reach_interval
-from skills.machine import BasePose
+from skills.machine_port import BasePose
 from skills.mrsp import dump_target
 
 _BASE = load_catalogue()

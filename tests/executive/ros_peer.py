@@ -25,7 +25,7 @@ from app.ros.runtime import RosRuntime, publisher
 from app.ros.sim_node import CmdVelTracker, SimNode
 from base.geometry import Pose2D
 from skills.catalogue import JOINTS, MachineModel, get_machine
-from skills.machine import (
+from skills.machine_port import (
     BasePath,
     BasePose,
     BaseTracker,

@@ -14,7 +14,7 @@ from app.recording import Recorder
 from app.ros import conversions as cv
 from base.errors import InputError
 from base.geometry import Pose2D
-from skills.machine import (
+from skills.machine_port import (
     BasePath,
     BasePose,
     JointState,

@@ -57,7 +57,7 @@ def test_rclpy_reads_what_numpy_writes_and_back(n, j, with_vel, frame, names, st
 def test_trajectory_cdr_round_trip_through_conversions():
     t = np.linspace(0, 20, 2001)
     pos = np.stack([np.sin(t), np.cos(t), t / 20, -t / 10], axis=1)
-    from skills.machine import JointTrajectory
+    from skills.machine_port import JointTrajectory
 
     traj = JointTrajectory(t, pos, np.gradient(pos, t, axis=0), label="x")
     back = cv.trajectory_from_cdr(cv.trajectory_cdr(traj))

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from app.ros import conversions as cv
 from base.errors import LinkError
 from base.geometry import Pose2D
-from skills.machine import BasePath, BasePose, JointState, JointTrajectory, TruckBed
+from skills.machine_port import BasePath, BasePose, JointState, JointTrajectory, TruckBed
 
 angles = st.floats(-3.1, 3.1)
 

@@ -24,7 +24,7 @@ from app.ros.qos import QosKind
 from app.ros.runtime import RosRuntime, subscription
 from base.errors import LinkError
 from skills.catalogue import get_machine
-from skills.machine import BasePath, HandleStatus, JointTrajectory
+from skills.machine_port import BasePath, HandleStatus, JointTrajectory
 
 PEER = Path(__file__).with_name("ros_peer.py")
 START_Q = np.array((0.0, 0.2, -1.2, -1.0))

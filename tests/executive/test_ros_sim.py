@@ -17,7 +17,7 @@ import pytest
 from app.ros.machine import RosMachine
 from app.ros.runtime import RosRuntime
 from skills.catalogue import get_machine
-from skills.machine import BasePath, HandleStatus, JointTrajectory
+from skills.machine_port import BasePath, HandleStatus, JointTrajectory
 
 PEER = Path(__file__).with_name("ros_peer.py")
 

@@ -126,7 +126,7 @@ def write_site(d: Path, data: dict[str, Any], name: str = "site.yaml") -> Path:
 @pytest.fixture
 def make_site(site_dir: Path):  # type: ignore[no-untyped-def]
     """``make_site(data=None, **base_kw)`` -> a parsed ``Site`` written under a temp dir."""
-    from fleet.site_parse import load_site
+    from fleet.site_file import load_site
 
     def make(data: dict[str, Any] | None = None, **kw: Any):  # type: ignore[no-untyped-def]
         return load_site(write_site(site_dir, data if data is not None else base_site(**kw)))

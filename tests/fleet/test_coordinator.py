@@ -17,9 +17,9 @@ from fleet.loading import ScheduleLoader
 from fleet.report import schedule_csv
 from fleet.schedule import CycleStatus, TruckPhase
 from fleet.simulate import run_shift, schedule_loaders, simulate
-from fleet.site import Site
+from fleet.site_model import Site
 from fleet.travel import DistributionTravel
-from skills.machine import TruckBed
+from skills.machine_port import TruckBed
 from tests.fleet.conftest import base_site, write_site
 
 POLICIES = policy_names()
@@ -28,7 +28,7 @@ POLICIES = policy_names()
 @pytest.fixture(scope="module")
 def sites(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Site]:
     """One parsed site per policy (built once; hypothesis varies seed and fleet size)."""
-    from fleet.site_parse import load_site
+    from fleet.site_file import load_site
 
     d = tmp_path_factory.mktemp("sites")
     (d / "tree.xml").write_text("<root/>\n", encoding="utf-8")
@@ -107,7 +107,7 @@ def test_fixed_sends_each_truck_home(sites: dict[str, Site]) -> None:
 def _fault_site(
     sites: dict[str, Site], policy: str, faults: list[dict], tmp: Path, trucks: int = 6
 ) -> Site:
-    from fleet.site_parse import load_site
+    from fleet.site_file import load_site
 
     data = base_site(policy=policy, trucks=trucks, shift_h=0.5)
     data["faults"] = faults
@@ -242,7 +242,7 @@ def test_road_block_without_a_way_round_holds_the_trucks(
 
 
 def test_material_runs_out_and_trucks_go_elsewhere(tmp_path: Path) -> None:
-    from fleet.site_parse import load_site
+    from fleet.site_file import load_site
 
     data = base_site(trucks=4)
     data["excavators"][0]["loading"]["material_bank_m3"] = 100.0

@@ -25,7 +25,7 @@ from fleet.full_report import simulate_full
 from fleet.invariants import check_schedule
 from fleet.loading import Loader
 from fleet.schedule import CycleStatus
-from fleet.site_parse import load_site
+from fleet.site_file import load_site
 
 RES_M = 0.2  # coarse terrain keeps the tests fast; the MRSP works at it
 

@@ -9,12 +9,12 @@ import pytest
 from fleet.invariants import assert_schedule, check_schedule
 from fleet.schedule import CycleStatus, Schedule
 from fleet.simulate import simulate
-from fleet.site import Site
+from fleet.site_model import Site
 
 
 @pytest.fixture(scope="module")
 def good(tmp_path_factory: pytest.TempPathFactory) -> tuple[Schedule, Site]:
-    from fleet.site_parse import load_site
+    from fleet.site_file import load_site
     from tests.fleet.conftest import base_site, write_site
 
     d = tmp_path_factory.mktemp("inv")

@@ -19,7 +19,7 @@ from fleet.loading import (
     expected_passes,
     plan_pass_bank_m3,
 )
-from fleet.site import Bed, Soil, StopPoint, TruckType
+from fleet.site_model import Bed, Soil, StopPoint, TruckType
 
 SOIL = Soil(1.8, 0.25)
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from fleet.simulate import simulate, simulate_streamed
-from fleet.site_parse import load_site
+from fleet.site_file import load_site
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 SAME = (

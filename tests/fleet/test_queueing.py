@@ -21,7 +21,7 @@ from fleet.kpis import loader_time_s, loader_times
 from fleet.rates import finite_source_p0
 from fleet.schedule import CycleRecord, CycleStatus
 from fleet.simulate import simulate
-from fleet.site_parse import load_site
+from fleet.site_file import load_site
 from tests.fleet.conftest import TRUCK, base_site, write_site
 
 SMALL_TRUCK = {

@@ -9,7 +9,7 @@ from defusedxml import ElementTree
 
 from base.errors import SiteFileError
 from fleet.roads import Roads, build_network, network_key, plain_xml
-from fleet.site_parse import load_site
+from fleet.site_file import load_site
 from fleet.travel import PARK, Place, PlaceKind, RoadTimes
 
 

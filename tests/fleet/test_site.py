@@ -11,8 +11,8 @@ import pytest
 
 from base.errors import SiteFileError, TaskFileError
 from fleet.distributions import DistKind
-from fleet.site import Bed, FaultKind, HaulModel
-from fleet.site_parse import load_site
+from fleet.site_file import load_site
+from fleet.site_model import Bed, FaultKind, HaulModel
 from tests.fleet.conftest import EXAMPLES, base_site, write_site
 
 

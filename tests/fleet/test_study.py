@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from base.errors import SiteFileError
-from fleet.site_parse import load_site
+from fleet.site_file import load_site
 from fleet.study import load_study, mean_ci, run_study, summarise, vary
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"

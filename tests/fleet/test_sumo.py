@@ -20,8 +20,8 @@ from fleet.report import schedule_csv
 from fleet.roads import sumo_binary
 from fleet.schedule import Schedule
 from fleet.simulate import run_shift, schedule_loaders, simulate
-from fleet.site import Site
-from fleet.site_parse import load_site
+from fleet.site_file import load_site
+from fleet.site_model import Site
 from fleet.sumo import SumoTravel, write_sumo_inputs
 from tests.fleet.conftest import base_site, write_site
 

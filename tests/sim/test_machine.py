@@ -12,7 +12,7 @@ from base.geometry import Pose2D
 from sim.scripted import joint_move, run_cycle
 from sim.terrain import Terrain
 from sim.world import World
-from skills.machine import BasePath, HandleStatus, JointTrajectory, Machine
+from skills.machine_port import BasePath, HandleStatus, JointTrajectory, Machine
 
 
 def move_to(model, q0, q1, frac=0.7, may_cut=False, label="move") -> JointTrajectory:

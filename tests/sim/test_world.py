@@ -12,7 +12,7 @@ from sim.render import render_world
 from sim.scripted import cycle_trajectory, demo_world, run_cycle
 from sim.truck import TruckSpec
 from sim.world import SoilParams, World
-from skills.machine import HandleStatus
+from skills.machine_port import HandleStatus
 
 
 def scripted_run(seed: int) -> tuple[str, World]:
@@ -60,7 +60,7 @@ def test_checkpoint_mid_trajectory_restores_bit_exactly(tmp_path) -> None:
 
 
 def test_checkpoint_between_commands_and_with_a_base_path(tmp_path) -> None:
-    from skills.machine import BasePath
+    from skills.machine_port import BasePath
 
     w, m, _t = demo_world(seed=2)
     poses = np.column_stack([np.linspace(0, -4, 20), np.zeros(20), np.zeros(20)])
@@ -201,7 +201,7 @@ def test_two_excavators_and_two_trucks_work_side_by_side(cat320) -> None:
 def test_checkpoint_refuses_a_base_path_it_cannot_save(tmp_path, cat320) -> None:
     from sim.terrain import Terrain
     from skills.controllers import PurePursuitTracker
-    from skills.machine import BasePath
+    from skills.machine_port import BasePath
 
     class Opaque:  # a tracker without state_dict()
         def __init__(self, model):  # type: ignore[no-untyped-def]

@@ -16,7 +16,7 @@ from skills.bmsp import (
     thin_waypoints,
 )
 from skills.catalogue import get_machine
-from skills.machine import BasePath
+from skills.machine_port import BasePath
 from skills.occupancy import OccupancyGrid
 from tests.skills.bmsp_checks import assert_collision_free, assert_turning_radius
 

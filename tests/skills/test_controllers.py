@@ -20,7 +20,7 @@ from skills.controllers import (
     joint_tables,
     split_segments,
 )
-from skills.machine import BasePath, BaseTracker
+from skills.machine_port import BasePath, BaseTracker
 
 MODEL = load_catalogue()["cat-320"]
 

@@ -13,7 +13,7 @@ from base.errors import PlanningError
 from base.geometry import Pose2D
 from base.regions import LocalRegion, RegionShape
 from skills.heightmap import LocalHeightmap, fill_holes, finite_points
-from skills.machine import PointCloud
+from skills.machine_port import PointCloud
 
 
 def plane_cloud(rng: np.random.Generator, n: int, slope: float = 0.1) -> np.ndarray:

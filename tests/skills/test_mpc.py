@@ -9,7 +9,7 @@ from base.errors import InputError
 from base.geometry import Pose2D
 from skills.bmsp import plan_base_move
 from skills.catalogue import get_machine
-from skills.machine import BasePath
+from skills.machine_port import BasePath
 from skills.mpc import MPCLimits, MPCTracker, UnicycleMPC
 from skills.occupancy import OccupancyGrid
 from tests.skills.bmsp_checks import assert_collision_free
@@ -95,7 +95,7 @@ def drive(
 ):
     """Drive ``path`` with the MPC tracker on a SimMachine at the world's 10 Hz; returns
     (handle, true final pose, true poses every 0.1 s, the tracker)."""
-    from skills.machine import HandleStatus
+    from skills.machine_port import HandleStatus
 
     made: list[MPCTracker] = []
 
@@ -131,7 +131,7 @@ def goal_errors(path: BasePath, pose: Pose2D) -> tuple[float, float]:
 
 
 def test_tracks_a_u_turn_round_a_pile_and_stops_within_tolerance():
-    from skills.machine import HandleStatus
+    from skills.machine_port import HandleStatus
 
     world = sim_world(piles=[(16.0, 0.0, 20.0, 22.0, 2.0)])
     grid = truth_grid(world)
@@ -148,7 +148,7 @@ def test_tracks_a_u_turn_round_a_pile_and_stops_within_tolerance():
 
 
 def test_tracks_a_turn_with_cusps_in_reverse():
-    from skills.machine import HandleStatus
+    from skills.machine_port import HandleStatus
 
     world = sim_world()
     start, target = Pose2D(12.0, 10.0, 0.0), Pose2D(12.0, 13.0, math.pi)
@@ -163,7 +163,7 @@ def test_tracks_a_turn_with_cusps_in_reverse():
 
 def test_plans_from_the_machines_own_scan_and_drives_round_the_pile():
     from skills.bmsp import plan_base_move_from_cloud
-    from skills.machine import HandleStatus
+    from skills.machine_port import HandleStatus
 
     world = sim_world(piles=[(8.0, 14.0, 13.0, 18.0, 2.5)])
     start, target = Pose2D(10.0, 5.0, math.pi / 2), Pose2D(10.0, 30.0, math.pi / 2)
@@ -180,7 +180,7 @@ def test_plans_from_the_machines_own_scan_and_drives_round_the_pile():
 
 
 def test_a_base_that_does_not_move_fails_for_lack_of_progress():
-    from skills.machine import HandleStatus
+    from skills.machine_port import HandleStatus
 
     world = sim_world()
     start = Pose2D(10.0, 10.0, 0.0)
@@ -196,7 +196,7 @@ def test_a_base_that_does_not_move_fails_for_lack_of_progress():
 
 
 def test_a_push_off_the_path_fails_on_the_tracking_error_bound():
-    from skills.machine import HandleStatus
+    from skills.machine_port import HandleStatus
 
     world = sim_world()
     start = Pose2D(10.0, 10.0, 0.0)

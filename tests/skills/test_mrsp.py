@@ -21,7 +21,7 @@ from base.regions import LocalRegion, RegionShape
 from base.tasks import DumpMode, DumpSpec, EndCondition, EndMode
 from sim.terrain import Terrain
 from skills.catalogue import get_machine
-from skills.machine import BasePose, PointCloud, TruckBed
+from skills.machine_port import BasePose, PointCloud, TruckBed
 from skills.mrsp import (
     DROP_OPENING_RAD,
     MAX_CUT_DEPTH_BUCKETS,

@@ -23,7 +23,7 @@ from sim.terrain import Terrain
 from sim.truck import SimTruck, TruckSpec
 from sim.world import World
 from skills.catalogue import get_machine
-from skills.machine import HandleStatus, JointTrajectory, PointCloud
+from skills.machine_port import HandleStatus, JointTrajectory, PointCloud
 from skills.mrsp import (
     DumpTarget,
     base_to_level,

@@ -18,7 +18,7 @@ from base.regions import LocalRegion, RegionShape
 from base.tasks import DumpMode, DumpSpec
 from skills.catalogue import JOINTS, get_machine
 from skills.kinematics import forward
-from skills.machine import BasePose, JointTrajectory, TruckBed
+from skills.machine_port import BasePose, JointTrajectory, TruckBed
 from skills.mrsp import DigParams, base_to_level, dig_parameters, dump_target, level_to_map
 from skills.primitives import (
     Segment,

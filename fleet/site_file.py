@@ -1,4 +1,4 @@
-"""Validation of site files into ``fleet.site.Site`` (every field, with file/field/line errors)."""
+"""Site files read and validated into ``fleet.site_model.Site`` (file, field and line errors)."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ from fleet.distributions import (
     parse_number_or_distribution,
 )
 from fleet.roads import RoadEdge, RoadNode, Roads
-from fleet.site import (
+from fleet.site_model import (
     Bed,
     DispatchRules,
     DumpSite,

@@ -1,7 +1,7 @@
 """Site files: the excavators, trucks, roads, dumps and rules of one site, parsed once.
 
 ``load_site(path)`` reads the YAML through ``base.validation`` (every bad field is a
-``SiteFileError`` naming file, field, line and what is valid; see ``fleet.site_parse``) into the
+``SiteFileError`` naming file, field, line and what is valid; see ``fleet.site_file``) into the
 frozen ``Site`` below. ``docs/fleet.md`` documents every field with its unit.
 """
 

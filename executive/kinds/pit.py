@@ -36,9 +36,9 @@ from base.regions import LocalRegion, RegionShape
 from base.tasks import KindFields, Task, Zone
 from base.validation import Fields
 from executive.kinds.spec import TaskKindSpec, register_task_kind
+from executive.kinds.trench import check_dig_depth
 from executive.planner import dump_for, line_segment, plan_params, route_move, task_summary
 from sim.terrain import Terrain
-from skills.kinematics import reach_interval
 from skills.machine_model import MachineModel
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -124,23 +124,14 @@ def check_pit(task: Task, model: MachineModel) -> None:
             f"its centre line ({2 * model.r_min_m:g} m for the {model.display_name})",
             valid=f"floor_width_m + 2 x depth_m x wall_slope_h_per_v < {2 * model.r_min_m:g} m",
         )
-    if o.depth_m > model.max_dig_depth_m:
-        raise task.error(
-            "depth_m",
-            f"{o.depth_m:g} m is deeper than the {model.display_name} digs "
-            f"({model.max_dig_depth_m:g} m)",
-            valid=f"<= {model.max_dig_depth_m:g} m",
-        )
-    lo, hi = reach_interval(model, -o.depth_m)
-    far = math.hypot(model.r_max_m, z.width_m / 2.0)
-    if lo > model.r_min_m or hi < far:
-        raise task.error(
-            "depth_m",
-            f"at {o.depth_m:g} m deep the arm reaches {lo:.2f}..{hi:.2f} m from the rim, not "
-            f"the band {model.r_min_m:g}..{far:.2f} m; benches dug from inside the pit are "
-            "not planned",
-            valid="a shallower pit, or a machine with more reach",
-        )
+    check_dig_depth(
+        task,
+        model,
+        depth_m=o.depth_m,
+        half_width_m=z.width_m / 2.0,
+        what="pit",
+        beyond=" (from the rim; benches dug from inside the pit are not planned)",
+    )
 
 
 @dataclass(frozen=True)

@@ -48,21 +48,36 @@ def check_trench(task: Task, model: MachineModel) -> None:
             f"{z.width_m:g} m is too wide for a trench with this machine",
             valid=f"< {2 * model.r_min_m:g} m, or a pile task",
         )
-    if task.depth_m > model.max_dig_depth_m:
+    check_dig_depth(task, model, depth_m=task.depth_m, half_width_m=z.width_m / 2.0)
+
+
+def check_dig_depth(
+    task: Task,
+    model: MachineModel,
+    *,
+    depth_m: float,
+    half_width_m: float,
+    what: str = "trench",
+    beyond: str = "",
+) -> None:
+    """The arm digs ``depth_m`` below the ground it stands on and reaches the band out to the
+    far corner ``half_width_m`` aside there; else an error on ``depth_m`` (``beyond`` is added
+    to its message)."""
+    if depth_m > model.max_dig_depth_m:
         raise task.error(
             "depth_m",
-            f"{task.depth_m:g} m is deeper than the "
-            f"{model.display_name} digs ({model.max_dig_depth_m:g} m)",
+            f"{depth_m:g} m is deeper than the {model.display_name} digs "
+            f"({model.max_dig_depth_m:g} m)",
             valid=f"<= {model.max_dig_depth_m:g} m",
         )
-    lo, hi = reach_interval(model, -task.depth_m)
-    far = math.hypot(model.r_max_m, z.width_m / 2.0)
+    lo, hi = reach_interval(model, -depth_m)
+    far = math.hypot(model.r_max_m, half_width_m)
     if lo > model.r_min_m or hi < far:
         raise task.error(
             "depth_m",
-            f"at {task.depth_m:g} m deep the arm reaches "
-            f"{lo:.2f}..{hi:.2f} m, not the band {model.r_min_m:g}..{far:.2f} m",
-            valid="a shallower trench, or a machine with more reach",
+            f"at {depth_m:g} m deep the arm reaches {lo:.2f}..{hi:.2f} m, not the band "
+            f"{model.r_min_m:g}..{far:.2f} m{beyond}",
+            valid=f"a shallower {what}, or a machine with more reach",
         )
 
 

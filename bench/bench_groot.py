@@ -5,7 +5,6 @@ tree ticks in the run's thread (dry-run leaves) and the observer takes its snaps
 from __future__ import annotations
 
 import os
-import socket
 import statistics
 import struct
 import threading
@@ -16,7 +15,7 @@ from typing import Any
 import py_trees
 
 from app.commands.plan import make_plan
-from app.observers.groot import GrootObserver
+from app.observers.groot import GrootObserver, free_port_pair
 from bench import Ctx, benchmark
 from executive.compiler import compile_plan
 from executive.runner import tick_root
@@ -25,20 +24,6 @@ from trees.dry import DryWorld, dry_registry
 from trees.monitor import MonitorTree
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _free_port() -> int:
-    for _ in range(50):
-        with socket.socket() as a:
-            a.bind(("127.0.0.1", 0))
-            port = int(a.getsockname()[1])
-        with socket.socket() as b:
-            try:
-                b.bind(("127.0.0.1", port + 1))
-                return port
-            except OSError:
-                continue
-    raise RuntimeError("no two free consecutive ports on 127.0.0.1")
 
 
 def _stats(samples: list[float]) -> dict[str, float]:
@@ -62,7 +47,7 @@ def groot(ctx: Ctx) -> dict[str, Any]:
     clock = ManualClock()
     tree = py_trees.trees.BehaviourTree(root)
     tree.setup(clock=clock, context=None)
-    port = _free_port()
+    port = free_port_pair()
     obs = GrootObserver(port, snapshot_s=0.0)
     obs.monitor = MonitorTree(root)
     obs.start()

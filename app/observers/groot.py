@@ -18,6 +18,7 @@ every ``snapshot_s`` of wall time), so the tree is never read while it is being 
 from __future__ import annotations
 
 import os
+import socket
 import struct
 import threading
 import time
@@ -177,3 +178,19 @@ class GrootObserver:
         if self._ctx is not None:
             self._ctx.term()
             self._ctx = None
+
+
+def free_port_pair(host: str = "127.0.0.1") -> int:
+    """A port whose successor is free too, on ``host``: the publisher takes PORT (requests) and
+    PORT + 1 (the event stream), as BT.CPP's Groot2Publisher does."""
+    for _ in range(50):
+        with socket.socket() as a:
+            a.bind((host, 0))
+            port = int(a.getsockname()[1])
+        with socket.socket() as b:
+            try:
+                b.bind((host, port + 1))
+                return port
+            except OSError:
+                continue
+    raise RuntimeError(f"no two free consecutive ports on {host}")

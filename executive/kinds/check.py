@@ -143,8 +143,8 @@ def _count(node: object) -> int:
 def _run_problems(spec: TaskKindSpec, simulate_s: float) -> list[str]:
     assert spec.example is not None
     with tempfile.TemporaryDirectory(prefix="digsite-kind-run-") as tmp:
-        cfg = RunConfig(str(spec.example), str(Path(tmp) / "run"), progress=False)
-        cfg = RunConfig(**{**cfg.__dict__, "max_sim_s": simulate_s})
+        run_dir = str(Path(tmp) / "run")
+        cfg = RunConfig(str(spec.example), run_dir, progress=False, max_sim_s=simulate_s)
         try:
             summary = start(cfg)
         except DigsiteError as exc:

@@ -3,7 +3,6 @@ btview (PyPI, an independent implementation of Groot2's client) and a raw ZeroMQ
 
 from __future__ import annotations
 
-import socket
 import struct
 import subprocess
 import sys
@@ -15,23 +14,10 @@ import msgpack
 import pytest
 import zmq
 
+from app.observers.groot import free_port_pair
 from tests.executive.run_helpers import digsite, tiny_pile
 from trees.monitor import MonitorTree
 from trees.xml import load_tree
-
-
-def _free_port_pair() -> int:
-    for _ in range(50):
-        with socket.socket() as a:
-            a.bind(("127.0.0.1", 0))
-            port = int(a.getsockname()[1])
-        with socket.socket() as b:
-            try:
-                b.bind(("127.0.0.1", port + 1))
-                return port
-            except OSError:
-                continue
-    raise RuntimeError("no two free consecutive ports")
 
 
 def _request(sock: zmq.Socket, kind: str, *extra: bytes, uid: int = 7) -> list[bytes]:
@@ -51,7 +37,7 @@ def _btview(port: int) -> subprocess.CompletedProcess[str]:
 
 @pytest.fixture
 def live_run(tmp_path: Path):
-    port = _free_port_pair()
+    port = free_port_pair()
     task = tiny_pile(tmp_path)
     proc = digsite(
         "run", str(task), "--out", str(tmp_path / "run"), "--realtime", "--no-progress",
